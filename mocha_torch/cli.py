@@ -1,4 +1,4 @@
-"""The command line: `mocha-torch train | export-design | evaluate | pareto | generalist`."""
+"""The command line: `mocha-torch train | export-design | evaluate | pareto | generalist | render`."""
 
 from __future__ import annotations
 
@@ -161,7 +161,9 @@ def cmd_pareto(args) -> None:
 
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
-    result = design_front(run, _search_config(args, ParetoConfig))
+    # Files are rewritten after every seed but the last, so a search stopped later keeps them.
+    result = design_front(run, _search_config(args, ParetoConfig), on_seed=lambda partial: write_pareto(
+        run, partial, tensorboard=False))
     out = write_pareto(run, result)
     s = result["summary"]
     print(f"Design Pareto front: hypervolume {s['nsga3']['hypervolume']['mean']:.4g} (random search "
@@ -208,6 +210,68 @@ def cmd_evaluate(args) -> None:
         print(f"{name:>8}: {m:10.2f} +- {e:.2f} (standard error over {args.trials} rollouts)")
 
 
+def _render_rollout(args):
+    """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
+    from envs import get_robot
+    from mocha_torch.render import rollout_trajectory, set_entry
+    from mocha_torch.runner.run import load_run
+
+    if args.run_dir is None:
+        raise SystemExit("error: give RUN_DIR (a trained run) or --trajectory FILE (a saved rollout)")
+    if (args.from_set is None) != (args.index is None):
+        raise SystemExit("error: --from-set FILE and --index I go together")
+    if args.from_set and args.design:
+        raise SystemExit("error: --from-set gives the design; leave out --design")
+    if not args.from_set and (args.design is None or args.tradeoff is None):
+        raise SystemExit("error: give --design and --tradeoff, or --from-set FILE --index I")
+    if args.steps is not None and args.steps < 1:
+        raise SystemExit(f"error: --steps must be a positive integer, got {args.steps}")
+    design = _parse_vector(args.design, "design") if args.design else None
+    tradeoff = _parse_vector(args.tradeoff, "tradeoff") if args.tradeoff else None
+    _check_device(args.device)
+    run = load_run(args.run_dir, device=args.device)
+    if args.from_set:
+        design, w_tilde = set_entry(args.from_set, args.index, get_robot(run.config.robot))
+        tradeoff = w_tilde if tradeoff is None else tradeoff
+        if tradeoff is None:
+            raise SystemExit(f"error: the entries of {args.from_set} are designs without a trade-off; "
+                             f"give one with --tradeoff")
+    traj = rollout_trajectory(run, tradeoff, design, args.steps, args.seed)
+    returns = ", ".join(f"{n} {r:.1f}" for n, r in zip(get_robot(traj.robot).objective_names, traj.returns))
+    print(f"rolled out {len(traj.rewards)} steps of {traj.robot}: return {returns}")
+    return traj
+
+
+def cmd_render(args) -> None:
+    from mocha_torch import render
+
+    if args.no_video and (args.output or not args.save_trajectory):
+        raise SystemExit("error: --no-video only saves the rollout: give --save-trajectory FILE, and no -o")
+    if not args.no_video and not args.output:
+        raise SystemExit("error: give -o out.mp4 (or .gif), or --no-video with --save-trajectory FILE")
+    given = {"RUN_DIR": args.run_dir, "--design": args.design, "--tradeoff": args.tradeoff,
+             "--from-set": args.from_set, "--index": args.index, "--save-trajectory": args.save_trajectory}
+    if args.trajectory and any(v is not None for v in given.values()):
+        raise SystemExit(f"error: --trajectory renders a saved rollout; leave out "
+                         f"{', '.join(k for k, v in given.items() if v is not None)}")
+    try:
+        if args.output:  # checked before the rollout, which may take a while
+            render.check_video_options(args.width, args.height, args.fps, args.output)
+            _check_writable(Path(args.output).absolute().parent, "-o")
+        if args.save_trajectory:
+            _check_writable(Path(args.save_trajectory).absolute().parent, "--save-trajectory")
+        traj = render.Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
+        if args.save_trajectory:
+            traj.save(args.save_trajectory)
+            print(f"wrote {args.save_trajectory}")
+        if args.output:
+            frames = render.render_trajectory(traj, args.width, args.height, args.camera, args.fps)
+            render.write_video(frames, args.output, args.fps)
+            print(f"wrote {args.output}: {len(frames)} frames, {len(frames) / args.fps:.1f} s")
+    except render.RenderSetupError as e:
+        raise SystemExit(f"error: {e}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     from envs import ROBOTS
 
@@ -247,6 +311,30 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=int, default=0, help="reset-noise seed (default 0)")
     evaluate.add_argument("--device", help=device_help)
 
+    video = sub.add_parser("render", help="video (.mp4 or .gif) of a rollout of one design and trade-off",
+                           description="Roll out the deterministic policy H(w, d) of a trained run and render it "
+                                       "with MuJoCo's offscreen renderer. The rollout can be saved with "
+                                       "--save-trajectory (small) and rendered elsewhere with --trajectory.")
+    video.add_argument("run_dir", nargs="?", help="the trained run (not with --trajectory)")
+    video.add_argument("--design", help="comma-separated design in [0,1]^design_dim")
+    video.add_argument("--tradeoff", help="comma-separated trade-off on the simplex (with --from-set: instead of "
+                                          "the entry's w~)")
+    video.add_argument("--from-set", metavar="FILE", help="design and w~ of an entry of RUN_DIR/pareto/front.json, "
+                                                          "or a design of RUN_DIR/generalist/generalist.json (then "
+                                                          "give --tradeoff)")
+    video.add_argument("--index", type=int, help="which entry of --from-set (from 0)")
+    video.add_argument("--trajectory", metavar="FILE", help="render a rollout saved with --save-trajectory; no run needed")
+    video.add_argument("--save-trajectory", metavar="FILE", help="save the rollout (.npz: qpos per step, the MJCF)")
+    video.add_argument("--no-video", action="store_true", help="only save the rollout (with --save-trajectory)")
+    video.add_argument("-o", "--output", help="video file: .mp4 (needs imageio-ffmpeg) or .gif")
+    video.add_argument("--steps", type=int, help="at most this many control steps (default: the whole episode)")
+    video.add_argument("--seed", type=int, default=0, help="reset-noise seed, as evaluate's (default 0)")
+    video.add_argument("--width", type=int, default=640, help="frame width in pixels (default 640)")
+    video.add_argument("--height", type=int, default=480, help="frame height in pixels (default 480)")
+    video.add_argument("--fps", type=float, default=30.0, help="frames per second of simulated time (default 30)")
+    video.add_argument("--camera", help="a camera of the model (side); default: a camera that tracks the torso")
+    video.add_argument("--device", help=device_help)
+
     export = sub.add_parser("export-design", help="write the MJCF of one design")
     export.add_argument("robot", choices=sorted(ROBOTS))
     export.add_argument("--design", required=True, help="comma-separated design in [0,1]^6 (1/3 is the original)")
@@ -283,7 +371,8 @@ def main(argv: list[str] | None = None) -> None:
         elif args.command == "export-design":
             cmd_export_design(args)
         else:
-            {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate}[args.command](args)
+            {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate,
+             "render": cmd_render}[args.command](args)
     except ValueError as e:  # bad input: one clear line, no traceback
         raise SystemExit(f"error: {e}") from None
     except OSError as e:  # a file that cannot be read or written (permissions, a full disk)

@@ -3,7 +3,7 @@
 import importlib
 
 REQUIRED = ["torch", "warp", "mujoco", "mujoco_warp", "pymoo", "moocore", "botorch", "gpytorch",
-            "torch.utils.tensorboard", "matplotlib", "tqdm"]
+            "torch.utils.tensorboard", "matplotlib", "tqdm", "imageio_ffmpeg"]
 
 missing = []
 for name in REQUIRED:

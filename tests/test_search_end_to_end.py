@@ -42,6 +42,17 @@ def test_pareto_writes_the_front_designs_and_plots(run_dir, capsys):
         assert (out / png).stat().st_size > 1000, png
 
 
+def test_pareto_hands_over_every_seed_but_the_last_as_it_finishes(run_dir):
+    from mocha_torch.runner.run import load_run
+    from mocha_torch.search.design_front import ParetoConfig, design_front
+
+    partials = []
+    cfg = ParetoConfig(pop_size=8, generations=1, trials=1, eval_points=10, steps=10, seeds=(0, 1, 2))
+    result = design_front(load_run(run_dir), cfg, progress=lambda _: None, on_seed=partials.append)
+    assert [[s["seed"] for s in p["seeds"]] for p in partials] == [[0], [0, 1]]
+    assert partials[0]["summary"]["nsga3"]["hypervolume"]["values"] == [result["summary"]["nsga3"]["hypervolume"]["values"][0]]
+
+
 def test_generalist_writes_the_generalist_and_specialists(run_dir, capsys):
     main(["generalist", str(run_dir), "--budget", "8", "--batch", "4", "--partitions", "1", "--trials", "1",
           "--steps", "30"])

@@ -63,8 +63,12 @@ def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: 
     return result
 
 
-def design_front(run: Run, cfg: ParetoConfig, progress=print) -> dict:
-    """Run the searches for every seed; returns per-seed results and a summary."""
+def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> dict:
+    """Run the searches for every seed; returns per-seed results and a summary.
+
+    `on_seed`, if given, gets the result so far after every seed, so a caller can save it
+    before the next seed starts (a search stopped later keeps the seeds already done).
+    """
     seeds = []
     for seed in cfg.seeds:
         objective = PolicyReturns(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
@@ -87,6 +91,8 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print) -> dict:
         progress(f"seed {seed}: NSGA-III hypervolume {m['hypervolume']:.4g}, spacing {m['spacing']:.4g} | "
                  f"random {random['metrics']['hypervolume']:.4g} | tied w~=w* {nsga['tied_metrics']['hypervolume']:.4g} "
                  f"| {search_s:.0f} s")
+        if on_seed is not None and len(seeds) < len(cfg.seeds):
+            on_seed({"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds)})
     return {"config": asdict(cfg), "seeds": seeds, "summary": summarize(seeds)}
 
 

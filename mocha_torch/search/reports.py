@@ -44,7 +44,8 @@ def _tensorboard(run: Run, scalars: dict[str, float]) -> None:
             writer.add_scalar(tag, value, run.env_steps)
 
 
-def write_pareto(run: Run, result: dict) -> Path:
+def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
+    """Files of `RUN_DIR/pareto/` (docs/search.md) and, if `tensorboard`, the final metrics."""
     robot = get_robot(run.config.robot)
     out = run.path / "pareto"
     (out / "designs").mkdir(parents=True, exist_ok=True)
@@ -60,6 +61,8 @@ def write_pareto(run: Run, result: dict) -> Path:
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
     (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names, "front": rows}), indent=2))
     unique = np.unique(front["designs"], axis=0)
+    for stale in (out / "designs").glob("design_*.xml"):  # from an earlier write with another best seed
+        stale.unlink()
     for i, d in enumerate(unique):
         (out / "designs" / f"design_{i:03d}.xml").write_text(design_mjcf(robot, d))
     names = robot.objective_names
@@ -67,10 +70,11 @@ def write_pareto(run: Run, result: dict) -> Path:
                out / "front.png", title=f"{robot.name} Design Pareto front")
     plot_link_scales(front["w_star"], design_to_scales(front["designs"]), robot.design_names, names,
                      out / "link_scales.png")
-    _tensorboard(run, {"search/pareto_hypervolume": summary["nsga3"]["hypervolume"]["mean"],
-                       "search/pareto_spacing": summary["nsga3"]["spacing"]["mean"],
-                       "search/random_hypervolume": summary["random"]["hypervolume"]["mean"],
-                       "search/tied_hypervolume": summary["tied"]["hypervolume"]["mean"]})
+    if tensorboard:
+        _tensorboard(run, {"search/pareto_hypervolume": summary["nsga3"]["hypervolume"]["mean"],
+                           "search/pareto_spacing": summary["nsga3"]["spacing"]["mean"],
+                           "search/random_hypervolume": summary["random"]["hypervolume"]["mean"],
+                           "search/tied_hypervolume": summary["tied"]["hypervolume"]["mean"]})
     return out
 
 
