@@ -1,4 +1,4 @@
-"""The command line: `mocha-torch train | export-design | evaluate | pareto | generalist | render`."""
+"""The command line: `mocha-torch train | export-design | evaluate | pareto | generalist | render | gallery`."""
 
 from __future__ import annotations
 
@@ -272,6 +272,26 @@ def cmd_render(args) -> None:
         raise SystemExit(f"error: {e}") from None
 
 
+def cmd_gallery(args) -> None:
+    from envs.builder import design_mjcf
+    from mocha_torch import render
+    from mocha_torch.plots import plot_gallery
+
+    if args.max < 1:
+        raise SystemExit(f"error: --max must be a positive integer, got {args.max}")
+    if Path(args.output).suffix.lower() != ".png":
+        raise SystemExit(f"error: the gallery is a picture: name it .png, not {args.output}")
+    _check_writable(Path(args.output).absolute().parent, "-o")
+    robot, chosen = render.gallery_entries(args.set_file, args.max)
+    try:
+        images = render.design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height)
+    except render.RenderSetupError as e:
+        raise SystemExit(f"error: {e}") from None
+    plot_gallery(images, [label for _, label in chosen], args.output, args.columns,
+                 title=f"{robot.name}: {len(chosen)} designs of {Path(args.set_file).name}, at one scale")
+    print(f"wrote {args.output}: {len(chosen)} designs")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from envs import ROBOTS
 
@@ -335,6 +355,17 @@ def build_parser() -> argparse.ArgumentParser:
     video.add_argument("--camera", help="a camera of the model (side); default: a camera that tracks the torso")
     video.add_argument("--device", help=device_help)
 
+    gallery = sub.add_parser("gallery", help="picture of the designs of a saved set side by side (.png)",
+                             description="Render the distinct designs of a Design Pareto front or of the generalist "
+                                         "and specialists at their start pose, all from one distance, in one PNG.")
+    gallery.add_argument("set_file", help="RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json")
+    gallery.add_argument("-o", "--output", required=True, help="the picture (.png)")
+    gallery.add_argument("--max", type=int, default=12, help="at most this many designs, evenly spaced along a "
+                                                             "front (default 12)")
+    gallery.add_argument("--columns", type=int, default=4, help="pictures per row (default 4)")
+    gallery.add_argument("--width", type=int, default=320, help="width of each picture in pixels (default 320)")
+    gallery.add_argument("--height", type=int, default=240, help="height of each picture in pixels (default 240)")
+
     export = sub.add_parser("export-design", help="write the MJCF of one design")
     export.add_argument("robot", choices=sorted(ROBOTS))
     export.add_argument("--design", required=True, help="comma-separated design in [0,1]^6 (1/3 is the original)")
@@ -372,7 +403,7 @@ def main(argv: list[str] | None = None) -> None:
             cmd_export_design(args)
         else:
             {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate,
-             "render": cmd_render}[args.command](args)
+             "render": cmd_render, "gallery": cmd_gallery}[args.command](args)
     except ValueError as e:  # bad input: one clear line, no traceback
         raise SystemExit(f"error: {e}") from None
     except OSError as e:  # a file that cannot be read or written (permissions, a full disk)

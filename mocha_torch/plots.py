@@ -95,3 +95,23 @@ def plot_history(history_path: Path, path: Path) -> Path:
         ax.set_xlabel("env steps")
     fig.tight_layout(), fig.savefig(path), plt.close(fig)
     return path
+
+
+def plot_gallery(images: list[np.ndarray], labels: list[str], path: Path, columns: int = 4, title: str = "") -> Path:
+    """Pictures side by side in a grid, each titled with its label."""
+    plt = pyplot()
+    columns = min(columns, len(images))
+    rows = -(-len(images) // columns)
+    height, width = images[0].shape[:2]
+    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.2 * rows * height / width + 0.3), squeeze=False)
+    for ax in axes.flat:
+        ax.axis("off")
+    for ax, image, label in zip(axes.flat, images, labels):
+        ax.imshow(image)
+        ax.set_title(label, fontsize=9)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return Path(path)

@@ -31,6 +31,7 @@ from mocha_torch.runner.run import Run
 GL_BACKENDS = ("egl", "osmesa")
 GL_PACKAGES = "EGL (apt-get install libegl1 libegl-mesa0 libgl1-mesa-dri) or OSMesa (apt-get install libosmesa6)"
 VIDEO_SUFFIXES = (".mp4", ".gif")
+SET_USAGE = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json"
 # Renders one tiny frame; run in a child process, which reads MUJOCO_GL at `import mujoco`.
 GL_PROBE = "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 8, 8).close()"
 
@@ -109,29 +110,63 @@ def rollout_trajectory(run: Run, tradeoff, design, steps: int | None = None, see
                       design_mjcf(robot, design))
 
 
-def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.ndarray, np.ndarray | None]:
-    """Design and conditioning trade-off `w~` of entry `index` of a saved set: a Design Pareto
-    front (`pareto/front.json`) or the generalist and specialists (`generalist/generalist.json`,
-    whose entries carry no trade-off: `None`)."""
-    usage = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json"
+def set_entries(path: str | Path) -> list[dict]:
+    """The entries of a saved set: a Design Pareto front (`pareto/front.json`, one per `w*`) or
+    the generalist and specialists (`generalist/generalist.json`)."""
     try:
         saved = json.loads(Path(path).read_text())
         entries = saved.get("front", saved.get("designs"))
     except (UnicodeDecodeError, json.JSONDecodeError, AttributeError):  # not text, not JSON, not an object
         entries = None
-    if not isinstance(entries, list):
-        raise ValueError(f"{path} is not a saved set of designs; {usage}")
+    if not isinstance(entries, list) or not entries:
+        raise ValueError(f"{path} is not a saved set of designs; {SET_USAGE}")
+    return entries
+
+
+def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
+    """The robot whose design columns (`d_<link>`) the entries carry."""
+    from envs import ROBOTS
+
+    for name in ROBOTS:
+        robot = get_robot(name)
+        if all(f"d_{link}" in entries[0] for link in robot.design_names):
+            return robot
+    raise ValueError(f"{path} holds no design of a known robot ({', '.join(ROBOTS)}); {SET_USAGE}")
+
+
+def entry_design(entry: dict, robot: ParametricRobot) -> np.ndarray:
+    return np.array([entry[f"d_{name}"] for name in robot.design_names])
+
+
+def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.ndarray, np.ndarray | None]:
+    """Design and conditioning trade-off `w~` of entry `index` of a saved set (`set_entries`);
+    generalist entries carry no trade-off: `None`."""
+    entries = set_entries(path)
     if not 0 <= index < len(entries):
         raise ValueError(f"--index {index} is out of range: {path} holds {len(entries)} entries, "
                          f"choose 0..{len(entries) - 1}")
+    if set_robot(path, entries) is not robot:
+        raise ValueError(f"{path} is not a set of {robot.name} designs; {SET_USAGE} of this run")
     entry = entries[index]
-    missing = [name for name in robot.design_names if f"d_{name}" not in entry]
-    if missing:
-        raise ValueError(f"{path} is not a set of {robot.name} designs (entry {index} has no d_{missing[0]}); "
-                         f"{usage} of this run")
     tradeoff = [entry.get(f"w_tilde_{name}") for name in robot.objective_names]
-    design = np.array([entry[f"d_{name}"] for name in robot.design_names])
-    return design, None if None in tradeoff else np.array(tradeoff)
+    return entry_design(entry, robot), None if None in tradeoff else np.array(tradeoff)
+
+
+def gallery_entries(path: str | Path, limit: int) -> tuple[ParametricRobot, list[tuple[np.ndarray, str]]]:
+    """Up to `limit` distinct designs of a saved set with a label each: the generalist file's
+    labels, or a front's `w*` (of the first entry with that design), evenly spaced along the front."""
+    entries = set_entries(path)
+    robot = set_robot(path, entries)
+    distinct: dict[tuple, str] = {}
+    for entry in entries:
+        key = tuple(entry_design(entry, robot))
+        if key not in distinct:
+            distinct[key] = entry.get("label") or "w* = (" + ", ".join(
+                f"{entry[f'w_star_{name}']:.2f}" for name in robot.objective_names) + ")"
+    chosen = list(distinct.items())
+    if len(chosen) > limit:
+        chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, limit).round().astype(int)]
+    return robot, [(np.array(design), label) for design, label in chosen]
 
 
 @functools.cache
@@ -212,20 +247,43 @@ def render_trajectory(traj: Trajectory, width: int = 640, height: int = 480, cam
     if camera is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
         raise ValueError(f"the {traj.robot} model has no camera {camera!r}; use side, or none for the tracking camera")
     size = robot_size(model, traj.qpos[0])
-    # The near clipping plane is 1% of the model's extent, which the long floor makes 100-270 m: it would cut the robot.
-    model.stat.extent = size
     view = camera or tracking_camera(model, size)
     duration = (len(traj.qpos) - 1) * traj.dt
     states = np.rint(np.arange(int(duration * fps + 1e-6) + 1) / fps / traj.dt).astype(int)
     frames = np.empty((len(states), height, width, 3), dtype=np.uint8)
     data = mujoco.MjData(model)
-    with mujoco.Renderer(model, height, width) as renderer:
+    with _renderer(model, size, height, width) as renderer:
         for i, state in enumerate(states):
             data.qpos[:], data.qvel[:] = traj.qpos[state], traj.qvel[state]
             mujoco.mj_forward(model, data)
             renderer.update_scene(data, camera=view)
             frames[i] = renderer.render()
     return frames
+
+
+def design_stills(mjcfs: list[str], width: int = 320, height: int = 240) -> list[np.ndarray]:
+    """Each design at its start pose, `[height, width, 3]` uint8, all seen from the same distance
+    (twice the largest design's size), so that the pictures compare the designs' sizes."""
+    check_video_options(width, height, 1.0)
+    use_gl_backend()
+    models = [scene_model(mjcf, width, height) for mjcf in mjcfs]
+    starts = [m.key("start").qpos for m in models]
+    size = max(robot_size(m, q) for m, q in zip(models, starts))
+    images = []
+    for model, qpos in zip(models, starts):
+        data = mujoco.MjData(model)
+        data.qpos[:] = qpos
+        mujoco.mj_forward(model, data)
+        with _renderer(model, size, height, width) as renderer:
+            renderer.update_scene(data, camera=tracking_camera(model, size))
+            images.append(renderer.render())
+    return images
+
+
+def _renderer(model: mujoco.MjModel, size: float, height: int, width: int) -> mujoco.Renderer:
+    # The near clipping plane is 1% of the model's extent, which the long floor makes 100-270 m: it would cut the robot.
+    model.stat.extent = size
+    return mujoco.Renderer(model, height, width)
 
 
 def check_video_options(width: int, height: int, fps: float, path: str | Path | None = None) -> None:

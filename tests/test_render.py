@@ -73,9 +73,14 @@ def test_frames_show_the_robot_moving(trajectory):
     assert frames.shape == (13, 64, 96, 3) and frames.dtype == np.uint8  # 0.4 s at 30 fps, both ends
     assert all(frame.std() > 10 for frame in frames)  # sky, floor and robot, not one colour
     # The robot (grey capsules) is in view and moves: the floor and sky are blue.
-    grey = (frames.max(-1).astype(int) - frames.min(-1) < 12) & (frames.min(-1) > 60)
+    grey = robot_pixels(frames)
     assert grey[:, 8:56, 16:80].sum((1, 2)).min() > 50
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 2
+
+
+def robot_pixels(images: np.ndarray) -> np.ndarray:
+    """Where `images [..., 3]` show the robot: grey pixels (the floor and sky are blue)."""
+    return (images.max(-1).astype(int) - images.min(-1) < 12) & (images.min(-1) > 60)
 
 
 def test_videos_decode_back_with_every_frame(trajectory, tmp_path):
@@ -161,3 +166,40 @@ def test_no_working_gl_backend_names_the_debian_packages(monkeypatch):
     monkeypatch.setenv("PYOPENGL_PLATFORM", "glx")  # neither EGL nor OSMesa accepts it
     with pytest.raises(render.RenderSetupError, match="libegl1 libegl-mesa0 libgl1-mesa-dri.*libosmesa6"):
         render.use_gl_backend.__wrapped__()
+
+
+def test_gallery_keeps_distinct_designs_evenly_spaced_along_the_front(tmp_path):
+    robot = get_robot("cheetah")
+    designs = [[0.1 * i] * 6 for i in range(6)]
+    rows = [design_columns(robot, d) | {"w_star_run": i / 11, "w_star_height": 0.0, "w_star_energy": 1 - i / 11}
+            for i, d in enumerate(designs + designs[:1] * 6)]  # 6 distinct designs, the first one 7 times
+    path = tmp_path / "front.json"
+    path.write_text(json.dumps({"objectives": robot.objective_names, "front": rows}))
+    found, chosen = render.gallery_entries(path, limit=3)
+    assert found is robot
+    np.testing.assert_allclose([d for d, _ in chosen], [designs[0], designs[2], designs[5]])  # of 0..5
+    assert chosen[0][1] == "w* = (0.00, 0.00, 1.00)"  # the first entry with that design
+
+
+def test_gallery_draws_every_design_at_one_scale(tmp_path):
+    robot = get_robot("cheetah")
+    small, large = [0.0] * 6, [1.0] * 6
+    path = tmp_path / "generalist.json"
+    path.write_text(json.dumps({"robot": "cheetah", "designs": [{"label": "small", **design_columns(robot, small)},
+                                                                 {"label": "large", **design_columns(robot, large)}]}))
+    main(["gallery", str(path), "-o", str(tmp_path / "g.png"), "--width", "96", "--height", "64"])
+    assert Image.open(tmp_path / "g.png").size[0] > 2 * 96
+    from envs.builder import design_mjcf
+
+    stills = render.design_stills([design_mjcf(robot, small), design_mjcf(robot, large)], 96, 64)
+    small_px, large_px = (robot_pixels(s).sum() for s in stills)
+    assert large_px > 1.5 * small_px > 0  # seen from one distance, the large design looks larger
+
+
+@pytest.mark.parametrize("args, message", [
+    (["-o", "{tmp}/g.jpg"], "name it .png"),
+    (["-o", "{tmp}/g.png", "--max", "0"], "--max must be a positive integer"),
+])
+def test_bad_gallery_input_gets_a_clear_error(front, tmp_path, args, message):
+    with pytest.raises(SystemExit, match=message):
+        main(["gallery", str(front), *(a.format(tmp=tmp_path) for a in args)])
