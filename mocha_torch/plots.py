@@ -72,15 +72,39 @@ def plot_fixed_design_fronts(fronts: dict[str, np.ndarray], hypervolumes: dict[s
     return plot_front(labelled, objective_names, path, title="fixed-design fronts")
 
 
+def read_history(history_path: Path) -> tuple[list[dict], list[dict]]:
+    """A run's history.jsonl as (training rows, quick-evaluation rows)."""
+    import json
+
+    rows = [json.loads(line) for line in Path(history_path).read_text().splitlines() if line.strip()]
+    return [r for r in rows if "charts/env_steps_per_s" in r], [r for r in rows if "eval/hypervolume" in r]
+
+
+def plot_run_comparison(histories: dict[str, Path], path: Path) -> Path:
+    """The quick evaluation front's hypervolume and spacing of several runs, against env steps
+    and against training wall-clock, one line per run."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    for label, history in histories.items():
+        _, evals = read_history(history)
+        if not evals:
+            raise ValueError(f"{history} has no quick evaluation rows: train with --eval-every N > 0")
+        for row, metric in enumerate(("hypervolume", "spacing")):
+            for col, x in enumerate(("env_steps", "charts/wall_s")):
+                axes[row, col].plot([r[x] for r in evals], [r[f"eval/{metric}"] for r in evals], marker="o", label=label)
+    for row, metric in enumerate(("hypervolume", "spacing")):
+        for col, x in enumerate(("env steps", "training wall-clock (s)")):
+            axes[row, col].set(title=f"quick evaluation front: {metric}", xlabel=x)
+    axes[0, 0].legend()
+    fig.tight_layout(), fig.savefig(path), plt.close(fig)
+    return Path(path)
+
+
 def plot_history(history_path: Path, path: Path) -> Path:
     """Training curves from a run's history.jsonl: scalarised return, per-step rewards, the quick
     evaluation front's hypervolume and spacing, against env steps."""
-    import json
-
     plt = pyplot()
-    rows = [json.loads(line) for line in Path(history_path).read_text().splitlines() if line.strip()]
-    train = [r for r in rows if "charts/env_steps_per_s" in r]
-    evals = [r for r in rows if "eval/hypervolume" in r]
+    train, evals = read_history(history_path)
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     steps = [r["env_steps"] for r in train]
     for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")}):
