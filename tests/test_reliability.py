@@ -124,7 +124,18 @@ CORRUPT: dict[str, tuple[str, Any, str, str]] = {
 }
 
 D6, W3 = "0.5,0.5,0.5,0.5,0.5,0.5", "0.2,0.3,0.5"
-T, E = "CLI train", "CLI evaluate"
+T, E, V = "CLI train", "CLI evaluate", "CLI render, gallery"
+
+
+def _one_entry_front() -> str:
+    """A saved Design Pareto front (pareto/front.json) with one cheetah entry."""
+    from envs import get_robot
+    from mocha_torch.search.design_front import design_columns
+
+    robot = get_robot("cheetah")
+    entry = design_columns(robot, np.full(6, 0.5)) | {f"w_tilde_{n}": 1 / 3 for n in robot.objective_names}
+    return json.dumps({"objectives": robot.objective_names, "front": [entry]})
+
 
 CASES: list[Case] = [
     # --- mocha-torch train -------------------------------------------------------------------
@@ -223,6 +234,19 @@ CASES: list[Case] = [
         "must be a positive integer"),
     cli("CLI pareto, generalist", "pareto {run} --device tpu", "exit 1", "--device tpu is not supported",
         "use --device cpu or --device cuda"),
+    # --- mocha-torch render / gallery --------------------------------------------------------
+    cli(V, f"render {{run}} --design {D6} --tradeoff 1,1,0 -o {{tmp}}/x.mp4", "exit 1",
+        "trade-offs are off the simplex: rows must sum to 1", "renormalise"),
+    cli(V, "render {run} --from-set {tmp}/front.json --index 5 -o {tmp}/x.mp4", "exit 1",
+        "--index 5 is out of range: ", "choose 0..0", files={"front.json": _one_entry_front()}),
+    cli(V, f"render {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/x.avi", "exit 1", "cannot write a video to",
+        "name it .mp4 or .gif"),
+    cli(V, "render --trajectory {tmp}/t.npz -o {tmp}/x.mp4", "exit 1", "is not a trajectory of mocha-torch render",
+        "save one with --save-trajectory FILE", files={"t.npz": b"not a trajectory"}),
+    cli(V, "gallery {tmp}/summary.json -o {tmp}/g.png", "exit 1", "is not a saved set of designs",
+        "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json", files={"summary.json": '{"a": 1}'}),
+    cli(V, "gallery {tmp}/front.json -o {tmp}/g.jpg", "exit 1", "the gallery is a picture", "name it .png",
+        files={"front.json": _one_entry_front()}),
     # --- mocha-torch evaluate ----------------------------------------------------------------
     cli(E, f"evaluate {{run}} --design 0.5,0.5 --tradeoff {W3}", "exit 1",
         "designs have wrong width: expected shape [..., 6], got (1, 2)", "one coordinate per design dimension"),
