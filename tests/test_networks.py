@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 import torch
 from torch import nn
@@ -19,17 +21,17 @@ from mocha_torch.networks import (
     param_count,
     select_contexts,
 )
-from mocha_torch.networks.functional import layer_shapes
+from mocha_torch.networks.functional import layer_shapes, unflatten_base
 
 OBS, ACT, N_OBJ, DESIGN = 5, 3, 2, 4
 CTX = N_OBJ + DESIGN
 SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16, 8))
 
 
-def small_pair(arch: str = "mdh"):
+def small_pair(arch: str = "mdh", head_init: str = "zero"):
     """Actor and critic at test sizes, reproducibly initialised."""
     torch.manual_seed(0)
-    return build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
+    return build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, dataclasses.replace(SMALL, head_init=head_init))
 
 
 def contexts(g: int) -> torch.Tensor:
@@ -38,15 +40,19 @@ def contexts(g: int) -> torch.Tensor:
     return torch.cat([w, torch.rand(g, DESIGN)], dim=-1)
 
 
-def test_same_base_network_at_init_then_context_dependent_after_a_step() -> None:
-    actor, critic = small_pair()
+@pytest.mark.parametrize("head_init", ["zero", "random"])
+def test_base_network_at_init_by_head_init_then_context_dependent_after_a_step(head_init: str) -> None:
+    actor, critic = small_pair(head_init=head_init)
     ctx = contexts(4)
     obs = torch.randn(1, 7, OBS).expand(4, -1, -1)  # the same observations in every context
 
     loc, scale = actor.dist_params(actor.make_params(ctx), obs)
     values = critic.values(critic.make_params(ctx), obs)
     for out in (loc, scale, values):
-        torch.testing.assert_close(out, out[:1].expand_as(out), rtol=0, atol=0)
+        if head_init == "zero":  # W = 0: every context gets the base network b
+            torch.testing.assert_close(out, out[:1].expand_as(out), rtol=0, atol=0)
+        else:  # random W: every context its own base network from the start
+            assert ((out[0] - out[1:]).abs().amax(dim=(1, 2)) > 1e-3).all()
 
     opt = torch.optim.SGD([*actor.parameters(), *critic.parameters()], lr=1e-2)
     target = ctx.sum(-1, keepdim=True).unsqueeze(1)  # [G, 1, 1], differs per context
@@ -58,6 +64,31 @@ def test_same_base_network_at_init_then_context_dependent_after_a_step() -> None
     values = critic.values(critic.make_params(ctx), obs)
     for out in (loc, values):
         assert (out[0] - out[1:]).abs().amax() > 1e-6
+
+
+def test_random_head_keeps_encoder_and_b_and_kaiming_scale() -> None:
+    zero, _ = small_pair(head_init="zero")
+    rand, _ = small_pair(head_init="random")
+    torch.testing.assert_close(rand.head.bias, zero.head.bias, rtol=0, atol=0)
+    for a, b in zip(rand.encoder.parameters(), zero.encoder.parameters()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    # The context-dependent part W f of each generated layer has the spread of that layer's
+    # Kaiming weights times rms(f) (random_head_weight's docstring); loose: few rows per layer.
+    ctx = contexts(64)
+    f = rand.encoder(ctx).detach()
+    shapes = layer_shapes(OBS, SMALL.base_hidden, 2 * ACT)
+    varying = [w for w, _ in unflatten_base(f @ rand.head.weight.detach().T, shapes)]
+    for i, (w, (_, fan_in)) in enumerate(zip(varying, shapes)):
+        gain = 1.0 if i == len(shapes) - 1 else 2**0.5
+        ratio = w.std() / (gain / fan_in**0.5 * f.square().mean().sqrt())
+        assert 0.7 < ratio < 1.3, f"layer {i}: std ratio {ratio:.2f}"
+
+
+def test_unknown_head_init() -> None:
+    with pytest.raises(ValueError, match="unknown head_init 'ones'; valid: zero, random"):
+        NetworkSizes(head_init="ones")
+    with pytest.raises(ValueError, match="unknown head_init 'Zero'"):
+        HyperActor(OBS, ACT, CTX, head_init="Zero")
 
 
 def sequential_from(params, g: int) -> nn.Sequential:

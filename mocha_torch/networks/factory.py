@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from torch import nn
 
-from mocha_torch.networks.hypernetwork import HyperActor, HyperCritic, hyper_param_count
+from mocha_torch.networks.hypernetwork import HyperActor, HyperCritic, check_head_init, hyper_param_count
 from mocha_torch.networks.mlp import MLPActor, MLPCritic, matched_width
 
 Actor = HyperActor | MLPActor
@@ -28,6 +28,15 @@ class NetworkSizes:
     """Hidden widths of the generated base policy and value networks."""
     mlp_hidden_layers: int = 3
     """Number of equal-width hidden layers of the MDMLP; the width matches the MDH's size."""
+    head_init: str = "zero"
+    """MDH head W at initialisation: zero (the paper's; every context starts with the same
+    Kaiming base network b) or random (the ablation of docs/ablations.md: each base layer's
+    block of W drawn like an ordinary linear layer on the embedding, scaled by that layer's
+    Kaiming standard deviation, so contexts start with different base networks of Kaiming
+    scale; the encoder and b are unchanged). The MDMLP has no head and ignores it."""
+
+    def __post_init__(self) -> None:
+        check_head_init(self.head_init)
 
 
 def build_actor_critic(
@@ -46,7 +55,9 @@ def build_actor_critic(
     ctx_dim = n_obj + design_dim
     mdh = dict(encoder_hidden=sizes.encoder_hidden, embedding_dim=sizes.embedding_dim, base_hidden=sizes.base_hidden)
     if arch == "mdh":
-        return HyperActor(obs_dim, action_dim, ctx_dim, **mdh), HyperCritic(obs_dim, n_obj, ctx_dim, **mdh)
+        init = sizes.head_init
+        return (HyperActor(obs_dim, action_dim, ctx_dim, **mdh, head_init=init),
+                HyperCritic(obs_dim, n_obj, ctx_dim, **mdh, head_init=init))
     if arch == "mlp":
         n_hidden, in_dim = sizes.mlp_hidden_layers, obs_dim + ctx_dim
         actor_target = hyper_param_count(obs_dim, 2 * action_dim, ctx_dim, **mdh)

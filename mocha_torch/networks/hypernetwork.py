@@ -4,7 +4,8 @@ A task encoder ``f`` (ReLU MLP) embeds the context ``[w, d]``; one linear head m
 embedding to every weight and bias of a small base network, which is then applied
 functionally to that context's observations. ``W`` starts at zero and ``b`` at a
 Kaiming-initialised base network, so at initialisation every context gets the same,
-sensibly initialised, policy or value network.
+sensibly initialised, policy or value network. ``head_init="random"`` (an ablation,
+docs/ablations.md) starts ``W`` random instead: see ``random_head_weight``.
 """
 
 from __future__ import annotations
@@ -25,6 +26,36 @@ from mocha_torch.networks.functional import (
 )
 from mocha_torch.networks.mlp import build_mlp
 
+HEAD_INITS = ("zero", "random")
+"""Initialisation of the head's ``W``: ``"zero"`` (the paper's) or ``"random"`` (the ablation)."""
+
+
+def check_head_init(head_init: str) -> None:
+    """Raise ``ValueError`` unless ``head_init`` is one of ``HEAD_INITS``."""
+    if head_init not in HEAD_INITS:
+        raise ValueError(f"unknown head_init {head_init!r}; valid: {', '.join(HEAD_INITS)}")
+
+
+def random_head_weight(base_shapes: list[tuple[int, int]], embedding_dim: int) -> Tensor:
+    """A random head weight ``W [n_base, embedding_dim]`` that keeps base networks Kaiming-sized.
+
+    The rows generating each base layer (its weight, then its bias, as ``unflatten_base``
+    reads them) are drawn like an ordinary linear layer on the embedding (Kaiming-uniform,
+    fan-in ``embedding_dim``, gain 1: standard deviation ``1 / sqrt(embedding_dim)``), then
+    scaled by the standard deviation of that base layer's own Kaiming weights
+    (``gain / sqrt(fan_in)``, the gains ``init_base_flat`` uses). A generated parameter is then
+    ``b_i + (W f)_i`` with ``std((W f)_i) = std(b_layer) * rms(f)``: every context's base network
+    is ``b`` plus a context-dependent part of the same scale as ``b`` for an embedding of unit
+    root-mean-square, whatever the layer's width.
+    """
+    blocks = []
+    for i, (fan_out, fan_in) in enumerate(base_shapes):
+        gain = 1.0 if i == len(base_shapes) - 1 else nn.init.calculate_gain("relu")
+        block = torch.empty(fan_out * (fan_in + 1), embedding_dim)
+        nn.init.kaiming_uniform_(block, mode="fan_in", nonlinearity="linear")
+        blocks.append(block * (gain / fan_in**0.5))
+    return torch.cat(blocks)
+
 
 def hyper_param_count(
     obs_dim: int,
@@ -41,7 +72,12 @@ def hyper_param_count(
 
 
 class Hypernetwork(nn.Module):
-    """Generates the base MLP ``obs_dim -> *base_hidden -> out_dim`` for each context."""
+    """Generates the base MLP ``obs_dim -> *base_hidden -> out_dim`` for each context.
+
+    ``head_init`` (one of ``HEAD_INITS``) sets the head's ``W`` at initialisation. ``W`` is
+    drawn last, so under the same torch seed the encoder and ``b`` of a network are the same
+    tensors either way.
+    """
 
     def __init__(
         self,
@@ -51,8 +87,10 @@ class Hypernetwork(nn.Module):
         encoder_hidden: tuple[int, ...] = (1024, 1024),
         embedding_dim: int = 128,
         base_hidden: tuple[int, ...] = (256, 256, 128),
+        head_init: str = "zero",
     ) -> None:
         super().__init__()
+        check_head_init(head_init)
         self.obs_dim, self.ctx_dim, self.out_dim = obs_dim, ctx_dim, out_dim
         self.base_shapes = layer_shapes(obs_dim, base_hidden, out_dim)
         self.encoder = build_mlp(ctx_dim, encoder_hidden, embedding_dim, nn.ReLU, activate_output=True)
@@ -60,6 +98,8 @@ class Hypernetwork(nn.Module):
         with torch.no_grad():
             self.head.weight.zero_()
             self.head.bias.copy_(init_base_flat(self.base_shapes))
+            if head_init == "random":  # drawn after b, so that b is the same tensor as under "zero"
+                self.head.weight.copy_(random_head_weight(self.base_shapes, embedding_dim))
 
     def make_params(self, context: Tensor) -> BaseParams:
         """Base-network parameters for every context ``[G, ctx_dim]`` (leading dim ``G``).
@@ -88,8 +128,9 @@ class HyperActor(Hypernetwork):
         encoder_hidden: tuple[int, ...] = (1024, 1024),
         embedding_dim: int = 128,
         base_hidden: tuple[int, ...] = (256, 256, 128),
+        head_init: str = "zero",
     ) -> None:
-        super().__init__(obs_dim, 2 * action_dim, ctx_dim, encoder_hidden, embedding_dim, base_hidden)
+        super().__init__(obs_dim, 2 * action_dim, ctx_dim, encoder_hidden, embedding_dim, base_hidden, head_init)
         self.action_dim = action_dim
 
     def dist_params(self, params: BaseParams, obs: Tensor) -> tuple[Tensor, Tensor]:
@@ -108,8 +149,9 @@ class HyperCritic(Hypernetwork):
         encoder_hidden: tuple[int, ...] = (1024, 1024),
         embedding_dim: int = 128,
         base_hidden: tuple[int, ...] = (256, 256, 128),
+        head_init: str = "zero",
     ) -> None:
-        super().__init__(obs_dim, n_obj, ctx_dim, encoder_hidden, embedding_dim, base_hidden)
+        super().__init__(obs_dim, n_obj, ctx_dim, encoder_hidden, embedding_dim, base_hidden, head_init)
         self.n_obj = n_obj
 
     def values(self, params: BaseParams, obs: Tensor) -> Tensor:
