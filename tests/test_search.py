@@ -238,3 +238,21 @@ def test_turbo_is_deterministic_and_leaves_global_rng() -> None:
     second = turbo_maximize(f, dim=2, budget=24, batch_size=4, seed=7)
     assert torch.equal(first[2].X, second[2].X) and first[1] == second[1]
     assert len(first[2].Y) == 24
+
+
+def test_leg_symmetry_hand_computed() -> None:
+    from envs import get_robot
+    from mocha_torch.search.reports import leg_symmetry
+
+    names = get_robot("walker").design_names  # right thigh, leg, foot, then left
+    third = 1 / 3  # scale 1
+    designs = np.array([[third] * 6,  # symmetric
+                        [1.0, third, 0.0, third, third, 0.0],  # thighs 2 and 1: |2 - 1| / 1.5; feet equal
+                        [1.0, third, 0.0, third, third, 0.0]])  # a duplicate counts once
+    out = leg_symmetry(names, designs)
+    assert out["designs"] == 2
+    assert out["relative_difference"]["thigh"] == pytest.approx({"mean": (0 + 2 / 3) / 2, "max": 2 / 3})
+    assert out["relative_difference"]["leg"] == {"mean": 0.0, "max": 0.0}
+    assert out["relative_difference"]["foot"] == {"mean": 0.0, "max": 0.0}
+    assert out["share_within_10_percent"] == 0.5
+    assert leg_symmetry(get_robot("cheetah").design_names, designs) is None  # no mirrored links

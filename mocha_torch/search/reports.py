@@ -44,6 +44,23 @@ def _tensorboard(run: Run, scalars: dict[str, float]) -> None:
             writer.add_scalar(tag, value, run.env_steps)
 
 
+def leg_symmetry(link_names, designs: np.ndarray) -> dict | None:
+    """How alike mirrored links (`left_X` and `right_X`) are across `designs [n, design_dim]`:
+    per segment X, the mean and largest |s_left - s_right| / ((s_left + s_right) / 2) of the
+    link scales, and the share of designs whose segments all differ by under 10%. None for a
+    robot without mirrored links (the cheetah)."""
+    names = list(link_names)
+    pairs = [(x.removeprefix("left_"), names.index(x), names.index("right_" + x.removeprefix("left_")))
+             for x in names if x.startswith("left_") and "right_" + x.removeprefix("left_") in names]
+    if not pairs:
+        return None
+    scales = design_to_scales(np.unique(np.asarray(designs), axis=0))
+    gaps = {x: np.abs(scales[:, i] - scales[:, j]) / ((scales[:, i] + scales[:, j]) / 2) for x, i, j in pairs}
+    return {"designs": len(scales),
+            "relative_difference": {x: {"mean": float(g.mean()), "max": float(g.max())} for x, g in gaps.items()},
+            "share_within_10_percent": float(np.mean(np.all(np.stack(list(gaps.values())) < 0.1, axis=0)))}
+
+
 def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
     """Files of `RUN_DIR/pareto/` (docs/search.md) and, if `tensorboard`, the final metrics."""
     robot = get_robot(run.config.robot)
@@ -57,7 +74,8 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
                "config": result["config"], "best_seed": best["seed"],
                "per_seed": [{"seed": s["seed"], "search_s": s["search_s"], "evaluations": s["evaluations"],
                              "nsga3": s["nsga3"]["metrics"], "random": s["random"]["metrics"],
-                             "tied": s["nsga3"]["tied_metrics"]} for s in result["seeds"]]}
+                             "tied": s["nsga3"]["tied_metrics"]} for s in result["seeds"]],
+               "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
     (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names, "front": rows}), indent=2))
     unique = np.unique(front["designs"], axis=0)
