@@ -223,6 +223,8 @@ CASES: list[Case] = [
     cli("run directory", "pareto {tmp}/missing", "exit 1", "no checkpoint at", "train first"),
     cli("run directory", f"evaluate {{tmp}} --design {D6} --tradeoff {W3}", "exit 1", "no checkpoint at",
         "train first"),
+    cli(T, "train cheetah --device cpu --ppo.cuda-graph true --run-dir {tmp}/r", "exit 1",
+        "ppo.cuda_graph needs a GPU", "leave it off on the CPU"),
     # --- mocha-torch pareto / generalist -----------------------------------------------------
     cli("CLI pareto, generalist", "pareto {run} --pop-size 0", "exit 1", "--pop-size must be a positive integer, got 0",
         "must be a positive integer"),

@@ -48,6 +48,9 @@ class PPOConfig:
     """Minibatches per pass, each a set of whole contexts; must divide ``G = M * K``."""
     advantage_norm: str = "per_design"
     """One of ``ADVANTAGE_NORMS``: per objective within each design group, or over the batch."""
+    cuda_graph: bool = False
+    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph,
+    which removes the per-kernel launch cost from the update (GPU only; docs/performance.md)."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
@@ -77,6 +80,18 @@ METRICS = (*PPOLoss._fields, "grad_norm")
 """Scalar metrics of ``MOPPO.update``, besides ``explained_variance [n_obj]``."""
 
 
+class Minibatch(NamedTuple):
+    """The samples of a set of whole contexts, ``[G_mb, T*C, ...]`` (fields as ``PPOBatch``)."""
+
+    contexts: Tensor
+    obs: Tensor
+    u: Tensor
+    log_prob: Tensor
+    advantages: Tensor
+    returns: Tensor
+    valid: Tensor
+
+
 @dataclass
 class PPOBatch:
     """One rollout prepared for the update, per context: ``[G, T*C, ...]``.
@@ -92,6 +107,15 @@ class PPOBatch:
     returns: Tensor  # [G, T*C, n_obj]
     valid: Tensor  # [G, T*C] bool
     explained_variance: Tensor  # [n_obj], of the rollout values
+
+    def select(self, idx: Tensor, out: Minibatch | None = None) -> Minibatch:
+        """Contexts ``idx``, gathered on the device (into ``out``'s tensors if given)."""
+        fields = [getattr(self, name) for name in Minibatch._fields]
+        if out is None:
+            return Minibatch(*(x[idx] for x in fields))
+        for x, dst in zip(fields, out):
+            torch.index_select(x, 0, idx, out=dst)
+        return out
 
 
 def masked_mean(x: Tensor, valid: Tensor) -> Tensor:
@@ -199,11 +223,17 @@ class MOPPO:
                 "each minibatch must hold the same number of whole contexts"
             )
         self.n_obj = critic.n_obj
-        self.device = torch.device(device)
         self.params = [*actor.parameters(), *critic.parameters()]
-        self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, eps=cfg.adam_eps)
+        self.device = torch.device(device)
+        if cfg.cuda_graph and (self.device.type != "cuda" or reduce_gradients is not None):
+            raise ValueError("ppo.cuda_graph needs one GPU: it is not available on the CPU or with data-parallel "
+                             "training; leave it off there")
+        # A captured Adam step reads its step count from the device: capturable.
+        self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, eps=cfg.adam_eps,
+                                          capturable=cfg.cuda_graph)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
+        self._graph: _GraphedStep | None = None
 
     # --- acting ----------------------------------------------------------------------------
 
@@ -265,27 +295,49 @@ class MOPPO:
         perm = torch.randperm(self.G, generator=self.generator, device=self.device)
         return perm.view(self.cfg.minibatches, -1)
 
-    def loss(self, batch: PPOBatch, idx: Tensor) -> PPOLoss:
+    def entropy_noise(self, batch: PPOBatch) -> Tensor:
+        """Standard normal noise ``[G_mb, T*C, A]`` for one minibatch's entropy sample."""
+        G_mb = self.G // self.cfg.minibatches
+        return torch.randn((G_mb, *batch.u.shape[1:]), device=self.device, generator=self.generator)
+
+    def loss(self, batch: PPOBatch, idx: Tensor, noise: Tensor | None = None) -> PPOLoss:
         """The PPO loss of contexts ``idx`` of ``batch``, with parameters regenerated with grad.
 
-        The entropy is Brax's estimate at a fresh reparameterised sample of the current policy.
+        The entropy is Brax's estimate at a fresh reparameterised sample of the current policy
+        (``noise``, drawn from the generator if not given).
         """
-        contexts = batch.contexts[idx]
-        obs = batch.obs[idx]  # [G_mb, T*C, obs_dim]
-        loc, scale = self.actor.dist_params(self.actor.make_params(contexts), obs)
-        entropy = distributions.entropy(scale, distributions.sample(loc, scale, self.generator))
+        mb = batch.select(idx)
+        if noise is None:
+            noise = torch.randn(mb.u.shape, device=self.device, generator=self.generator)
+        return self.minibatch_loss(mb, noise)
+
+    def minibatch_loss(self, mb: Minibatch, noise: Tensor) -> PPOLoss:
+        """The PPO loss of one gathered minibatch, ``noise`` the entropy sample's ``N(0, 1)`` draw."""
+        loc, scale = self.actor.dist_params(self.actor.make_params(mb.contexts), mb.obs)
+        entropy = distributions.entropy(scale, loc + scale * noise)
         return ppo_loss(
-            log_prob=distributions.log_prob(loc, scale, batch.u[idx]),
-            old_log_prob=batch.log_prob[idx],
-            advantages=batch.advantages[idx],
-            values=self.critic.values(self.critic.make_params(contexts), obs),
-            returns=batch.returns[idx],
+            log_prob=distributions.log_prob(loc, scale, mb.u),
+            old_log_prob=mb.log_prob,
+            advantages=mb.advantages,
+            values=self.critic.values(self.critic.make_params(mb.contexts), mb.obs),
+            returns=mb.returns,
             entropy=entropy,
-            valid=batch.valid[idx],
+            valid=mb.valid,
             clip=self.cfg.clip,
             value_coef=self.cfg.value_coef,
             entropy_coef=self.cfg.entropy_coef,
         )
+
+    def minibatch_step(self, mb: Minibatch, noise: Tensor) -> Tensor:
+        """One optimiser step on one minibatch; returns ``[len(METRICS)]`` (no host sync)."""
+        terms = self.minibatch_loss(mb, noise)
+        self.optimizer.zero_grad(set_to_none=True)
+        terms.loss.backward()
+        if self.reduce_gradients is not None:  # e.g. averaged over data-parallel ranks
+            self.reduce_gradients(self.params)
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.max_grad_norm)
+        self.optimizer.step()
+        return torch.stack([*terms, grad_norm]).detach()
 
     def update(self, storage: RolloutStorage, contexts: Tensor) -> dict[str, Tensor]:
         """``epochs`` passes of minibatch SGD over the rollout; returns metric tensors.
@@ -299,14 +351,12 @@ class MOPPO:
         history: list[Tensor] = []  # one [len(METRICS)] row per minibatch step
         for _ in range(self.cfg.epochs):
             for idx in self.minibatch_indices():
-                terms = self.loss(batch, idx)
-                self.optimizer.zero_grad(set_to_none=True)
-                terms.loss.backward()
-                if self.reduce_gradients is not None:  # e.g. averaged over data-parallel ranks
-                    self.reduce_gradients(self.params)
-                grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.max_grad_norm)
-                self.optimizer.step()
-                history.append(torch.stack([*terms, grad_norm]).detach())
+                noise = self.entropy_noise(batch)  # drawn in the same order as in loss(): same stream
+                if self.cfg.cuda_graph:
+                    self._graph = self._graph or _GraphedStep(self)
+                    history.append(self._graph.step(batch, idx, noise))
+                else:
+                    history.append(self.minibatch_step(batch.select(idx), noise))
         self._rollout_params = None
         means = torch.stack(history).mean(0).unbind()
         return dict(zip(METRICS, means)) | {"explained_variance": batch.explained_variance}
@@ -329,6 +379,7 @@ class MOPPO:
         self.optimizer.load_state_dict(state["optimizer"])
         self.generator.set_state(state["generator"])
         self._rollout_params = None
+        self._graph = None  # it holds the optimiser's old state tensors
 
     # --- helpers ---------------------------------------------------------------------------
 
@@ -351,3 +402,42 @@ class MOPPO:
         if obs.dim() != 2 or obs.shape[0] != self.N:
             raise ValueError(f"obs: expected shape [N = M*K*C = {self.N}, obs_dim], got {tuple(obs.shape)}")
         return obs.unflatten(0, (self.G, self.C))
+
+
+class _GraphedStep:
+    """``MOPPO.minibatch_step`` captured once in a CUDA graph, then replayed per minibatch.
+
+    The first ``WARMUP`` steps run eagerly on a side stream (they are real steps: cuBLAS,
+    autograd and Adam's state initialise there, as graph capture requires); the next step is
+    captured on static input tensors, and every step from then on copies its minibatch and
+    noise into them and replays. Replays perform the same kernels as an eager step.
+    """
+
+    WARMUP = 3
+
+    def __init__(self, ppo: MOPPO) -> None:
+        self.ppo, self.warmed = ppo, 0
+        self.graph: torch.cuda.CUDAGraph | None = None
+        self.static: Minibatch | None = None
+        self.noise = self.metrics = None
+
+    def step(self, batch: PPOBatch, idx: Tensor, noise: Tensor) -> Tensor:
+        ppo = self.ppo
+        if self.warmed < self.WARMUP:
+            self.warmed += 1
+            side = torch.cuda.Stream(ppo.device)
+            side.wait_stream(torch.cuda.current_stream(ppo.device))
+            with torch.cuda.stream(side):
+                out = ppo.minibatch_step(batch.select(idx), noise)
+            torch.cuda.current_stream(ppo.device).wait_stream(side)
+            return out
+        if self.graph is None:
+            self.static, self.noise = batch.select(idx), noise.clone()
+            ppo.optimizer.zero_grad(set_to_none=True)  # gradients are allocated inside the graph
+            self.graph = torch.cuda.CUDAGraph()
+            with torch.cuda.graph(self.graph):
+                self.metrics = ppo.minibatch_step(self.static, self.noise)
+        batch.select(idx, out=self.static)
+        self.noise.copy_(noise)
+        self.graph.replay()
+        return self.metrics.clone()

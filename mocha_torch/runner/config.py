@@ -101,6 +101,8 @@ class TrainConfig:
         if self.tradeoffs < robot.n_obj:
             raise ValueError(f"tradeoffs (K={self.tradeoffs}) must be at least the {robot.n_obj} objectives of "
                              f"{self.robot}: the simplex corners are always among the sampled trade-offs")
+        if self.ppo.cuda_graph and self.device == "cpu":
+            raise ValueError("ppo.cuda_graph needs a GPU (--device cuda); leave it off on the CPU")
         if (self.designs * self.tradeoffs) % self.ppo.minibatches:
             raise ValueError(f"ppo.minibatches={self.ppo.minibatches} must divide designs * tradeoffs = "
                              f"{self.designs * self.tradeoffs}, since minibatches are whole contexts")
