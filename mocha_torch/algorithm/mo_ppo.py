@@ -49,8 +49,9 @@ class PPOConfig:
     advantage_norm: str = "per_design"
     """One of ``ADVANTAGE_NORMS``: per objective within each design group, or over the batch."""
     cuda_graph: bool = False
-    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph,
-    which removes the per-kernel launch cost from the update (GPU only; docs/performance.md)."""
+    """Experimental, not yet run on a GPU: replay each minibatch step (loss, backward, clip,
+    Adam) from one captured CUDA graph, to remove the per-kernel launch cost from the update.
+    GPU only; check it with benchmarks/cuda_graph_update.py first (docs/performance.md)."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
