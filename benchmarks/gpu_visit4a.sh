@@ -2,6 +2,7 @@
 # GPU visit 4, part 1 (issues 5, 7): every throughput stage on one card, fp32 against TF32,
 # where an iteration's time goes, and torchrun's 1-rank overhead. Results land in $OUT as
 # each step ends, so a run cut short still returns what it did.
+# Set-up on the shared machines (moocore needs .devstack/c): docs/performance.md.
 set -o pipefail
 quiet() { grep -v -E "Warp CUDA warning|Module .* load on device|^Warp [0-9]" ; }
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt

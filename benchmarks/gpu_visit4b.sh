@@ -2,6 +2,7 @@
 # GPU visit 4, part 2 (issues 3, 4, 5): a real cheetah MDH run at the gpu preset, both searches
 # on it, timed, rollout trajectories of chosen designs for videos, and a TF32 run of the same
 # length as a learning check. Results land in $OUT as each step ends.
+# Set-up on the shared machines (moocore needs .devstack/c): docs/performance.md.
 set -o pipefail
 quiet() { grep -v -E "Warp CUDA warning|Module .* load on device|^Warp [0-9]" ; }
 RUN=/tmp/gpurun
