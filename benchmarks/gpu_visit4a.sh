@@ -3,8 +3,7 @@
 # where an iteration's time goes, and torchrun's 1-rank overhead. Results land in $OUT as
 # each step ends, so a run cut short still returns what it did.
 # Set-up on the shared machines (moocore needs .devstack/c): docs/performance.md.
-set -o pipefail
-quiet() { grep -v -E "Warp CUDA warning|Module .* load on device|^Warp [0-9]" ; }
+. "$(dirname "$0")/gpu_lib.sh"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt
 python benchmarks/throughput.py --robot cheetah --worlds 16384 --repeats 3 --precision fp32,tf32 \
   --json $OUT/throughput_cheetah.json 2>&1 | quiet | tee $OUT/throughput_cheetah.log | tail -4

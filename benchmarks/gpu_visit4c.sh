@@ -3,8 +3,7 @@
 # budget (BUDGET), TF32 matmuls for all four, each searched with the same search budget.
 # Needs moocore's wheels: benchmarks/gpu_stage_extra.sh here, then on the machine
 #   python -m pip install -q --no-deps --target /tmp/site .devstack/c/*.whl
-set -o pipefail
-quiet() { grep -v -E "Warp CUDA warning|Module .* load on device|^Warp [0-9]" ; }
+. "$(dirname "$0")/gpu_lib.sh"
 for robot in ${ROBOTS:-cheetah walker}; do
   for arch in mdh mlp; do
     RUN=/tmp/cmp_${robot}_${arch}

@@ -20,7 +20,6 @@ from pathlib import Path
 import pytest
 import torch
 import torch.multiprocessing as mp
-import torch.nn.functional as F
 
 from mocha_torch.algorithm import MOPPO, PPOConfig, RolloutStorage, RunningMeanStd, context_grid
 from mocha_torch.algorithm import sample_designs, sample_tradeoffs
@@ -32,7 +31,7 @@ from mocha_torch.runner.checkpoint import load_checkpoint
 from mocha_torch.runner.config import build_config
 from mocha_torch.runner.distributed import Distributed, check_split, rank_seed
 from mocha_torch.runner.trainer import epoch_grid
-from toy_env import ToyEnv
+from toy_env import ToyEnv, fake_rollout
 
 RANKS = 2
 TIMEOUT_S = 180  # for all scenarios together; a hung collective fails the tests instead of hanging the suite
@@ -89,12 +88,7 @@ def ranks_out(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 
 
 # --- gradients: two ranks with half the worlds each = one process with all of them ---
@@ -117,19 +111,7 @@ def make_algo(designs: int, reduce_gradients=None, arch: str = "mdh") -> MOPPO:
 def fixed_batch(arch: str) -> tuple[torch.Tensor, RolloutStorage]:
     """The same contexts [G, ctx] and rollout of all N worlds in every process."""
     contexts = context_grid(sample_designs(M, DESIGN, seed=0), sample_tradeoffs(K, N_OBJ, torch.Generator().manual_seed(0)))
-    algo = make_algo(M, arch=arch)
-    g = torch.Generator().manual_seed(1)
-    storage = RolloutStorage(T, N, OBS, ACT, N_OBJ, "cpu")
-    algo.begin_rollout(contexts)
-    obs = torch.randn(N, OBS, generator=g)
-    for t in range(T):
-        action, u, log_prob, value = algo.act(obs)
-        next_obs = 0.9 * obs + F.pad(action, (0, OBS - ACT)) + 0.1 * torch.randn(N, OBS, generator=g)
-        rewards = action[:, :N_OBJ] + 0.1 * torch.randn(N, N_OBJ, generator=g)
-        terminated = torch.rand(N, generator=g) < 0.05
-        storage.add(t, obs=obs, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=algo.value(next_obs),
-                    terminated=terminated, truncated=torch.zeros(N, dtype=torch.bool), valid=torch.ones(N, dtype=torch.bool))
-        obs = torch.where(terminated[:, None], torch.randn(N, OBS, generator=g), next_obs)
+    storage = fake_rollout(make_algo(M, arch=arch), contexts, T, OBS, ACT, seed=1)
     return contexts, storage
 
 

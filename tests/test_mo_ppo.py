@@ -7,7 +7,6 @@ import math
 
 import pytest
 import torch
-import torch.nn.functional as F
 
 from mocha_torch.algorithm import (
     METRICS,
@@ -21,6 +20,7 @@ from mocha_torch.algorithm import (
     sample_tradeoffs,
 )
 from mocha_torch.networks import ARCHITECTURES, NetworkSizes, build_actor_critic
+from toy_env import fake_rollout
 
 OBS, ACT, N_OBJ, DESIGN = 5, 3, 2, 4
 M, K, C, T = 2, 4, 2, 6
@@ -28,13 +28,7 @@ G, N = M * K, M * K * C
 SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16, 8), mlp_hidden_layers=3)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """These tensors are tiny: extra intra-op threads only add overhead (4x here on 2 cores)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 
 
 def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0) -> MOPPO:
@@ -52,24 +46,7 @@ def make_contexts() -> torch.Tensor:
 
 def rollout(algo: MOPPO, contexts: torch.Tensor, seed: int) -> RolloutStorage:
     """A fake environment: obs follow the actions, rewards reward ``a[:n_obj]``, a few resets."""
-    g = torch.Generator().manual_seed(seed)
-    storage = RolloutStorage(T, N, OBS, ACT, N_OBJ, "cpu")
-    algo.begin_rollout(contexts)
-    obs = torch.randn(N, OBS, generator=g)
-    for t in range(T):
-        action, u, log_prob, value = algo.act(obs)
-        next_obs = 0.9 * obs + F.pad(action, (0, OBS - ACT)) + 0.1 * torch.randn(N, OBS, generator=g)
-        rewards = action[:, :N_OBJ] + 0.1 * torch.randn(N, N_OBJ, generator=g)
-        terminated = torch.rand(N, generator=g) < 0.05
-        truncated = (torch.arange(N) % 3 == 0) & (t == T // 2)
-        storage.add(
-            t, obs=obs, u=u, log_prob=log_prob, values=value, rewards=rewards,
-            next_values=algo.value(next_obs), terminated=terminated, truncated=truncated,
-            valid=torch.ones(N, dtype=torch.bool),
-        )
-        reset = (terminated | truncated).unsqueeze(-1)
-        obs = torch.where(reset, torch.randn(N, OBS, generator=g), next_obs)
-    return storage
+    return fake_rollout(algo, contexts, T, OBS, ACT, seed, truncate=True)
 
 
 def invalidate(storage: RolloutStorage, fill: str) -> RolloutStorage:

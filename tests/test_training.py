@@ -27,12 +27,7 @@ def toy_trainer(tmp_path, **overrides):
     return Trainer(cfg, tmp_path / "run", env=ToyEnv(cfg.num_worlds, seed=cfg.seed))
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 
 
 def policy_speed(run, tradeoff, design):

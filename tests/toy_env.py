@@ -66,3 +66,29 @@ class ToyEnv:
         self.episode_step = state["episode_step"].clone()
         self.generator.set_state(state["generator"])
         return self.observe()
+
+
+def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim: int, seed: int,
+                 truncate: bool = False):
+    """`T` steps of `algo` (an `MOPPO`) in a fake environment: obs follow the actions, rewards
+    reward `a[:n_obj]`, a few random terminations and, with `truncate`, every third world
+    truncated half-way; a reset draws a fresh obs. Returns the filled `RolloutStorage`."""
+    import torch.nn.functional as F
+
+    from mocha_torch.algorithm import RolloutStorage
+
+    N, n_obj = algo.N, algo.n_obj
+    g = torch.Generator().manual_seed(seed)
+    storage = RolloutStorage(T, N, obs_dim, action_dim, n_obj, "cpu")
+    algo.begin_rollout(contexts)
+    obs = torch.randn(N, obs_dim, generator=g)
+    for t in range(T):
+        action, u, log_prob, value = algo.act(obs)
+        next_obs = 0.9 * obs + F.pad(action, (0, obs_dim - action_dim)) + 0.1 * torch.randn(N, obs_dim, generator=g)
+        rewards = action[:, :n_obj] + 0.1 * torch.randn(N, n_obj, generator=g)
+        terminated = torch.rand(N, generator=g) < 0.05
+        truncated = (torch.arange(N) % 3 == 0) & (t == T // 2) & truncate
+        storage.add(t, obs=obs, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=algo.value(next_obs),
+                    terminated=terminated, truncated=truncated, valid=torch.ones(N, dtype=torch.bool))
+        obs = torch.where((terminated | truncated).unsqueeze(-1), torch.randn(N, obs_dim, generator=g), next_obs)
+    return storage

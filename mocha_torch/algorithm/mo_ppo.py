@@ -296,10 +296,9 @@ class MOPPO:
         perm = torch.randperm(self.G, generator=self.generator, device=self.device)
         return perm.view(self.cfg.minibatches, -1)
 
-    def entropy_noise(self, batch: PPOBatch) -> Tensor:
-        """Standard normal noise ``[G_mb, T*C, A]`` for one minibatch's entropy sample."""
-        G_mb = self.G // self.cfg.minibatches
-        return torch.randn((G_mb, *batch.u.shape[1:]), device=self.device, generator=self.generator)
+    def entropy_noise(self, shape: Sequence[int]) -> Tensor:
+        """Standard normal noise of the minibatch's ``u`` shape for its entropy sample."""
+        return torch.randn(tuple(shape), device=self.device, generator=self.generator)
 
     def loss(self, batch: PPOBatch, idx: Tensor, noise: Tensor | None = None) -> PPOLoss:
         """The PPO loss of contexts ``idx`` of ``batch``, with parameters regenerated with grad.
@@ -308,9 +307,7 @@ class MOPPO:
         (``noise``, drawn from the generator if not given).
         """
         mb = batch.select(idx)
-        if noise is None:
-            noise = torch.randn(mb.u.shape, device=self.device, generator=self.generator)
-        return self.minibatch_loss(mb, noise)
+        return self.minibatch_loss(mb, self.entropy_noise(mb.u.shape) if noise is None else noise)
 
     def minibatch_loss(self, mb: Minibatch, noise: Tensor) -> PPOLoss:
         """The PPO loss of one gathered minibatch, ``noise`` the entropy sample's ``N(0, 1)`` draw."""
@@ -352,7 +349,7 @@ class MOPPO:
         history: list[Tensor] = []  # one [len(METRICS)] row per minibatch step
         for _ in range(self.cfg.epochs):
             for idx in self.minibatch_indices():
-                noise = self.entropy_noise(batch)  # drawn in the same order as in loss(): same stream
+                noise = self.entropy_noise((len(idx), *batch.u.shape[1:]))  # before the forward, as in loss()
                 if self.cfg.cuda_graph:
                     self._graph = self._graph or _GraphedStep(self)
                     history.append(self._graph.step(batch, idx, noise))

@@ -70,6 +70,10 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> d
     before the next seed starts (a search stopped later keeps the seeds already done).
     """
     seeds = []
+
+    def result() -> dict:
+        return {"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds)}
+
     for seed in cfg.seeds:
         objective = PolicyReturns(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
         n_obj, dim = objective.robot.n_obj, objective.robot.design_dim
@@ -92,8 +96,8 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> d
                  f"random {random['metrics']['hypervolume']:.4g} | tied w~=w* {nsga['tied_metrics']['hypervolume']:.4g} "
                  f"| {search_s:.0f} s")
         if on_seed is not None and len(seeds) < len(cfg.seeds):
-            on_seed({"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds)})
-    return {"config": asdict(cfg), "seeds": seeds, "summary": summarize(seeds)}
+            on_seed(result())
+    return result()
 
 
 def summarize(seeds: list[dict]) -> dict:
