@@ -1,10 +1,15 @@
 """Figures from run histories: what each one draws comes from the rows, and bad input is named."""
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 from mocha_torch.plots import plot_run_comparison, pyplot, read_history
+
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def write_history(path, hypervolumes):
@@ -41,3 +46,44 @@ def test_comparison_of_a_run_without_evaluations_names_the_fix(tmp_path):
     path.write_text(json.dumps({"iteration": 1, "env_steps": 10, "charts/env_steps_per_s": 1.0}) + "\n")
     with pytest.raises(ValueError, match="--eval-every N > 0"):
         plot_run_comparison({"x": path}, tmp_path / "c.png")
+
+
+def fake_searched_run(path, objectives, returns, leg_symmetry=None):
+    """A run directory as `train` and `pareto` leave it: history, saved front, summary."""
+    (path / "pareto").mkdir(parents=True)
+    write_history(path / "history.jsonl", [1.0, 2.0, 3.0])
+    front = [{f"return_{o}": r for o, r in zip(objectives, row)} for row in returns]
+    (path / "pareto/front.json").write_text(json.dumps({"objectives": objectives, "front": front}))
+    metric = lambda x: {"mean": x, "std": 0.0, "values": [x]}  # noqa: E731
+    summary = {"robot": "walker" if len(objectives) == 2 else "cheetah", "nsga3": {"hypervolume": metric(12.5),
+               "spacing": metric(0.25)}, "random": {"hypervolume": metric(10.0)}, "leg_symmetry": leg_symmetry}
+    (path / "pareto/summary.json").write_text(json.dumps(summary))
+    return path
+
+
+def compare_fronts(*args):
+    return subprocess.run([sys.executable, str(ROOT / "benchmarks/compare_fronts.py"), *map(str, args)],
+                          capture_output=True, text=True, cwd=ROOT)
+
+
+def test_front_comparison_overlays_runs_and_tabulates_their_files(tmp_path):
+    legs = {"designs": 4, "relative_difference": {}, "share_within_10_percent": 0.75}
+    a = fake_searched_run(tmp_path / "a", ["run", "energy"], [[3.0, 1.0], [1.0, 3.0]], legs)
+    b = fake_searched_run(tmp_path / "b", ["run", "energy"], [[2.0, 2.0]], legs)
+    done = compare_fronts(f"MDH={a}", f"MDMLP={b}", "-o", tmp_path / "f.png", "--card", "H200")
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "f.png").stat().st_size > 1000
+    rows = [line for line in done.stdout.splitlines() if line.startswith("| MD")]
+    # hypervolume, spacing, random HV from summary.json; last env steps, wall-clock from the history;
+    # the median rate skips the first two iterations; the legs' share from leg_symmetry
+    assert rows[0] == "| MDH | walker | 12.5 | 0.25 | 10 | 3000 | 6 s | 1 | H200 | 0.75 |"
+    assert rows[1].startswith("| MDMLP |")
+
+
+def test_front_comparison_of_two_robots_is_refused(tmp_path):
+    a = fake_searched_run(tmp_path / "a", ["run", "energy"], [[1.0, 1.0]])
+    b = fake_searched_run(tmp_path / "b", ["run", "height", "energy"], [[1.0, 1.0, 1.0]])
+    done = compare_fronts(f"a={a}", f"b={b}", "-o", tmp_path / "f.png")
+    assert done.returncode != 0 and "compare one robot" in done.stderr
+    missing = compare_fronts(f"a={tmp_path}", "-o", tmp_path / "f.png")
+    assert missing.returncode != 0 and "mocha-torch pareto" in missing.stderr

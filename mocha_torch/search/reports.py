@@ -84,7 +84,8 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
     for i, d in enumerate(unique):
         (out / "designs" / f"design_{i:03d}.xml").write_text(design_mjcf(robot, d))
     names = robot.objective_names
-    plot_front({"MDH + NSGA-III": front["returns"], "random search": best["random"]["returns"]}, names,
+    arch = "MDH" if run.config.arch == "mdh" else "MDMLP"
+    plot_front({f"{arch} + NSGA-III": front["returns"], "random search": best["random"]["returns"]}, names,
                out / "front.png", title=f"{robot.name} Design Pareto front")
     plot_link_scales(front["w_star"], design_to_scales(front["designs"]), robot.design_names, names,
                      out / "link_scales.png")

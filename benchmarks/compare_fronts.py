@@ -1,0 +1,73 @@
+"""Several runs' Design Pareto fronts overlaid, and one results-table row per run (docs/results.md).
+
+  python benchmarks/compare_fronts.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] -o fronts.png [--card NAME]
+
+Every RUN_DIR holds what `mocha-torch train` and `mocha-torch pareto` wrote (history.jsonl,
+pareto/front.json, pareto/summary.json) for one robot. The figure is `plots.plot_front` of the
+saved fronts (3-D and its slices for three objectives, each objective's extreme starred). The
+table row of each run, in Markdown: the front's hypervolume and spacing (NSGA-III, and the
+random search of the same evaluations), env steps, training wall-clock (the last history row's,
+quick evaluations included), median env steps/s, and the walker's leg symmetry where there is one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+from mocha_torch.plots import plot_front, read_history
+
+
+def run_dir(text: str) -> tuple[str, Path]:
+    label, sep, where = text.partition("=")
+    if not sep or not label or not where:
+        raise argparse.ArgumentTypeError(f"expected LABEL=RUN_DIR, got {text!r}")
+    path = Path(where)
+    for needed in ("history.jsonl", "pareto/front.json", "pareto/summary.json"):
+        if not (path / needed).is_file():
+            raise argparse.ArgumentTypeError(f"{path / needed} does not exist: train and run `mocha-torch pareto` first")
+    return label, path
+
+
+def table_cells(label: str, path: Path, card: str) -> list[str]:
+    summary = json.loads((path / "pareto/summary.json").read_text())
+    train, _ = read_history(path / "history.jsonl")
+    rate = statistics.median(r["charts/env_steps_per_s"] for r in train[2:] or train)  # first iterations compile
+    nsga3, random = summary["nsga3"], summary["random"]
+    cells = [label, summary["robot"], f"{nsga3['hypervolume']['mean']:.4g}", f"{nsga3['spacing']['mean']:.4g}",
+             f"{random['hypervolume']['mean']:.4g}", f"{train[-1]['env_steps']:.4g}",
+             f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", card]
+    if summary.get("leg_symmetry"):
+        cells.append(f"{summary['leg_symmetry']['share_within_10_percent']:.2f}")
+    return cells
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=run_dir, metavar="LABEL=RUN_DIR")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="the figure (.png)")
+    parser.add_argument("--card", default="", help="the card the runs trained on, for the table")
+    parser.add_argument("--title", default="")
+    args = parser.parse_args()
+    fronts, names = {}, None
+    for label, path in args.runs:
+        saved = json.loads((path / "pareto/front.json").read_text())
+        if names is not None and saved["objectives"] != names:
+            parser.error(f"{path} has objectives {saved['objectives']}, the first run {names}: compare one robot")
+        names = saved["objectives"]
+        fronts[label] = np.array([[row[f"return_{o}"] for o in names] for row in saved["front"]])
+    for written in plot_front(fronts, names, args.output, title=args.title):
+        print(f"wrote {written}")
+    rows = [table_cells(label, path, args.card) for label, path in args.runs]
+    header = ["run", "robot", "hypervolume", "spacing", "random search HV", "env steps", "train wall-clock",
+              "env steps/s", "card", "designs with legs within 10%"][:max(map(len, rows))]
+    for cells in [header, ["---"] * len(header), *rows]:
+        print("| " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
