@@ -36,10 +36,10 @@ def plot_front(fronts: dict[str, np.ndarray], objective_names, path: Path, title
     for i, j in pairs:
         fig, ax = plt.subplots(figsize=(5, 4))
         for label, r in fronts.items():
-            ax.scatter(r[:, i], r[:, j], s=14, label=label)
-            for k in (i, j):  # mark each objective's extreme
+            color = ax.scatter(r[:, i], r[:, j], s=14, label=label).get_facecolor()[0]
+            for k in (i, j):  # mark each objective's extreme, in its front's colour
                 best = r[np.argmax(r[:, k])]
-                ax.scatter(best[i], best[j], marker="*", s=160, edgecolor="k", zorder=3)
+                ax.scatter(best[i], best[j], marker="*", s=160, color=color, edgecolor="k", zorder=3)
         ax.set_xlabel(f"{objective_names[i]} return"), ax.set_ylabel(f"{objective_names[j]} return")
         ax.set_title(title), ax.legend()
         out = path if n == 2 else path.with_name(f"{path.stem}_{objective_names[i]}_{objective_names[j]}.png")

@@ -289,10 +289,13 @@ def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     first.update(rollout(first, contexts, seed=1), contexts)
     first.optimizer.param_groups[0]["lr"] = 1e-3  # a schedule's change must survive too
     state = copy.deepcopy(first.state_dict())
+    for group in state["optimizer"]["param_groups"]:
+        group["capturable"] = True  # as a --ppo.cuda-graph run saves it: this run's setting must win
 
     second = make_algo(arch, init_seed=5, seed=123)  # other weights, other generator
     second.load_state_dict(state)
     assert second.optimizer.param_groups[0]["lr"] == 1e-3
+    assert not any(group["capturable"] for group in second.optimizer.param_groups)
     runs = []
     for algo in (first, second):
         storage = rollout(algo, contexts, seed=2)

@@ -49,9 +49,10 @@ class PPOConfig:
     advantage_norm: str = "per_design"
     """One of ``ADVANTAGE_NORMS``: per objective within each design group, or over the batch."""
     cuda_graph: bool = False
-    """Experimental, not yet run on a GPU: replay each minibatch step (loss, backward, clip,
-    Adam) from one captured CUDA graph, to remove the per-kernel launch cost from the update.
-    GPU only; check it with benchmarks/cuda_graph_update.py first (docs/performance.md)."""
+    """Opt-in: replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA
+    graph, to remove the per-kernel launch cost from the update: 1.68x faster updates with TF32
+    on an H100, 1.12x in fp32 (docs/performance.md). GPU only. Off by default until a training
+    run shows it learns as well as the eager update."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
@@ -374,7 +375,11 @@ class MOPPO:
         """Restore what :meth:`state_dict` saved; call ``begin_rollout`` before acting."""
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
-        self.optimizer.load_state_dict(state["optimizer"])
+        # capturable follows this run's ppo.cuda_graph, not the saved run's: a graph needs Adam's
+        # step count on the device, an eager step on the CPU wants it off.
+        saved = state["optimizer"]
+        self.optimizer.load_state_dict({**saved, "param_groups": [{**g, "capturable": self.cfg.cuda_graph}
+                                                                  for g in saved["param_groups"]]})
         self.generator.set_state(state["generator"])
         self._rollout_params = None
         self._graph = None  # it holds the optimiser's old state tensors
