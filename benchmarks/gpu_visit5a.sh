@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # GPU visit 5, part 1 (issue 5): the captured PPO update against the eager one (same weights
-# after one update? time per update, fp32 and TF32), then end to end: two cheetah MDH trainings
+# after one update? time per update, fp32 and TF32), the captured rollout against the eager
+# one (same steps? time per rollout), then end to end: two cheetah MDH trainings
 # of the same length with TF32, eager update and --ppo.cuda-graph true, their quick evaluations
-# the learning check (compare_runs.py on e2e_*.jsonl). PARTS picks (check, e2e).
+# the learning check (compare_runs.py on e2e_*.jsonl). PARTS picks (check, collect, e2e).
 . "$(dirname "$0")/gpu_lib.sh"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt
-case " ${PARTS:-check e2e} " in *" check "*)
+case " ${PARTS:-check collect e2e} " in *" check "*)
   python benchmarks/cuda_graph_update.py --json $OUT/cuda_graph.json 2>&1 | quiet | tee $OUT/cuda_graph.log ;; esac
-case " ${PARTS:-check e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
+case " ${PARTS:-check collect e2e} " in *" collect "*)
+  python benchmarks/cuda_graph_collect.py --tf32 --json $OUT/cuda_graph_collect.json 2>&1 | quiet \
+    | tee $OUT/cuda_graph_collect.log ;; esac
+case " ${PARTS:-check collect e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
 for graph in false true; do
   timeout -s TERM ${TRAIN_S:-120} python -m mocha_torch train cheetah --run-dir /tmp/e2e_$graph --steps ${E2E_STEPS:-5e7} \
     --tf32 true --ppo.cuda-graph $graph --progress false --eval-every 10 --checkpoint-every 1000 2>&1 | quiet \

@@ -107,9 +107,10 @@ class MochaEnv:
         batch = compile_designs(self.robot, unique)
         inverse = torch.as_tensor(inverse.reshape(-1), device=self.device)
         self.sim.write_designs(batch, inverse)
-        self.designs = d.to(self.device)
-        self.start_qpos = torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse]
-        self.stand_ratio = torch.as_tensor(batch.stand_ratio, dtype=torch.float32, device=self.device)[inverse]
+        # in place: a captured rollout (TrainConfig.collect_cuda_graph) reads these addresses
+        self.designs.copy_(d)
+        self.start_qpos.copy_(torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse])
+        self.stand_ratio.copy_(torch.as_tensor(batch.stand_ratio, dtype=torch.float32, device=self.device)[inverse])
 
     def reset(self) -> torch.Tensor:
         """Restart every world with its design; returns `obs [N, obs_dim]`."""
@@ -117,9 +118,18 @@ class MochaEnv:
         self.sim.overflow.zero_()
         return self.observe()
 
-    def _reset_worlds(self, mask: torch.Tensor) -> None:
+    @property
+    def reset_noise_shape(self) -> tuple[int, int]:
+        return self.num_worlds, self.sim.nq - 3
+
+    def reset_noise(self, out: torch.Tensor | None = None) -> torch.Tensor:
+        """The uniform draw `[N, nq - 3]` that one step's automatic resets use, from this env's
+        generator (a rollout may draw its steps' noise ahead: `step(..., reset_noise=)`)."""
+        return torch.rand(self.reset_noise_shape, generator=self.generator, device=self.device, out=out)
+
+    def _reset_worlds(self, mask: torch.Tensor, u: torch.Tensor | None = None) -> None:
         """Start state plus uniform joint noise for the worlds in `mask [N]` (no host sync)."""
-        u = torch.rand(self.num_worlds, self.sim.nq - 3, generator=self.generator, device=self.device)
+        u = self.reset_noise() if u is None else u
         qpos = self.start_qpos.clone()
         qpos[:, 3:] += self.noise_low + u * (self.noise_high - self.noise_low)
         m = mask[:, None]
@@ -153,8 +163,9 @@ class MochaEnv:
         return self.observe()
 
     # --- stepping --------------------------------------------------------------------------
-    def step(self, actions: torch.Tensor):
-        """Apply `actions [N, action_dim]` in [-1, 1] for one control step."""
+    def step(self, actions: torch.Tensor, reset_noise: torch.Tensor | None = None):
+        """Apply `actions [N, action_dim]` in [-1, 1] for one control step; `reset_noise`, if
+        given, is this step's `reset_noise()` drawn ahead."""
         if self.cfg.check_inputs:
             self._check_actions(actions)
         action = self.robot.action_transform(actions)
@@ -173,7 +184,7 @@ class MochaEnv:
         self.episode_step += 1
         truncated = (self.episode_step >= self.robot.episode_length) & ~terminated
         final_obs = torch.where(diverged[:, None], 0.0, self.observe())
-        self._reset_worlds(terminated | truncated)
+        self._reset_worlds(terminated | truncated, reset_noise)
         info = {"final_obs": final_obs, "diverged": diverged}
         return self.observe(), rewards, terminated, truncated, info
 

@@ -78,9 +78,9 @@ class _RecordingEnv(MochaEnv):
     """`MochaEnv` that keeps the state each step reached: `step` restarts a finished episode
     before it returns, and a video should end on the pose that finished it."""
 
-    def _reset_worlds(self, mask: torch.Tensor) -> None:
+    def _reset_worlds(self, mask: torch.Tensor, u: torch.Tensor | None = None) -> None:
         self.reached = self.sim.qpos.clone(), self.sim.qvel.clone()
-        super()._reset_worlds(mask)
+        super()._reset_worlds(mask, u)
 
 
 @torch.no_grad()

@@ -320,5 +320,11 @@ def test_act_shapes_and_deterministic_mode(arch: str) -> None:
     torch.testing.assert_close(algo.value(obs), value)
     with pytest.raises(ValueError, match="obs"):
         algo.act(obs[:-1])
+    # noise drawn ahead (a rollout draws every step's first) acts exactly like act's own draw
+    state = algo.generator.get_state()
+    drawn = algo.act(obs)
+    algo.generator.set_state(state)
+    ahead = algo.act(obs, algo.action_noise())
+    assert all(torch.equal(a, b) for a, b in zip(drawn, ahead))
     with pytest.raises(ValueError, match="minibatches"):
         make_algo(arch, PPOConfig(minibatches=3))

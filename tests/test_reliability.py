@@ -225,6 +225,8 @@ CASES: list[Case] = [
         "train first"),
     cli(T, "train cheetah --device cpu --ppo.cuda-graph true --run-dir {tmp}/r", "exit 1",
         "ppo.cuda_graph needs a GPU", "leave it off on the CPU"),
+    cli(T, "train cheetah --device cpu --collect-cuda-graph true --run-dir {tmp}/r", "exit 1",
+        "collect_cuda_graph needs a GPU", "leave it off on the CPU"),
     # --- mocha-torch pareto / generalist -----------------------------------------------------
     cli("CLI pareto, generalist", "pareto {run} --pop-size 0", "exit 1", "--pop-size must be a positive integer, got 0",
         "must be a positive integer"),
@@ -554,8 +556,8 @@ class DivergingToyEnv(ToyEnv):
         self.fill, self.every, self.steps = float("nan") if fill == "nan" else 0.0, every, 0
         self.diverged_per_step: list[int] = []
 
-    def step(self, actions):
-        obs, rewards, terminated, truncated, info = super().step(actions)
+    def step(self, actions, reset_noise=None):
+        obs, rewards, terminated, truncated, info = super().step(actions, reset_noise)
         self.steps += 1
         diverged = torch.zeros(self.num_worlds, dtype=torch.bool)
         if self.steps % self.every == 0:
@@ -606,8 +608,8 @@ def test_diverged_worlds_never_reach_the_weights(tmp_path, fill):
 def test_an_unflagged_nan_observation_fails_loudly(tmp_path):
     """An env that returns NaN without reporting divergence stops training with a clear error."""
     class LeakyToyEnv(ToyEnv):
-        def step(self, actions):
-            obs, *rest = super().step(actions)
+        def step(self, actions, reset_noise=None):
+            obs, *rest = super().step(actions, reset_noise)
             obs[3] = float("nan")
             return (obs, *rest)
 
@@ -625,12 +627,12 @@ def test_nan_in_the_real_simulation_is_masked_out_of_the_update(tmp_path):
     env, step = trainer.env, trainer.env.step
     seen = []
 
-    def step_with_blow_up(actions):
+    def step_with_blow_up(actions, reset_noise=None):
         if len(seen) == 3:  # mid-rollout, world 5's velocities become NaN
             qvel = env.qvel.clone()
             qvel[5, 2] = float("nan")
             env.qvel.copy_(qvel)
-        out = step(actions)
+        out = step(actions, reset_noise)
         seen.append(out[4]["diverged"].clone())
         return out
 

@@ -30,8 +30,15 @@ class ToyEnv:
         phase = self.episode_step.float() / self.episode_length
         return torch.stack([self.v, phase], -1)
 
-    def _reset(self, mask):
-        noise = 0.1 * torch.randn(self.num_worlds, generator=self.generator)
+    @property
+    def reset_noise_shape(self):
+        return (self.num_worlds,)
+
+    def reset_noise(self, out=None):
+        return torch.randn(self.reset_noise_shape, generator=self.generator, out=out)
+
+    def _reset(self, mask, noise=None):
+        noise = 0.1 * (self.reset_noise() if noise is None else noise)
         self.x = torch.where(mask, 0.0, self.x)
         self.v = torch.where(mask, noise, self.v)
         self.episode_step = torch.where(mask, 0, self.episode_step)
@@ -40,7 +47,7 @@ class ToyEnv:
         self._reset(torch.ones(self.num_worlds, dtype=torch.bool))
         return self.observe()
 
-    def step(self, actions):
+    def step(self, actions, reset_noise=None):
         a = actions[:, 0].clamp(-1, 1)
         self.v = a
         self.x = self.x + self.v
@@ -50,7 +57,7 @@ class ToyEnv:
         truncated = self.episode_step >= self.episode_length
         terminated = torch.zeros_like(truncated)
         final_obs = self.observe()
-        self._reset(truncated)
+        self._reset(truncated, reset_noise)
         diverged = torch.zeros_like(truncated)
         return self.observe(), rewards, terminated, truncated, {"final_obs": final_obs, "diverged": diverged}
 

@@ -68,6 +68,10 @@ class TrainConfig:
     single-threaded CPU backend (0: torch's default)."""
     tf32: bool = False
     """Allow TF32 matmuls on GPU (faster; off by default until shown harmless)."""
+    collect_cuda_graph: bool = False
+    """Experimental, not yet run on a GPU: replay each rollout's control steps (policy, physics,
+    rewards, resets, storage writes) from one captured CUDA graph, to remove the per-kernel
+    launch cost that bounds collection. GPU only (docs/performance.md)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -101,8 +105,9 @@ class TrainConfig:
         if self.tradeoffs < robot.n_obj:
             raise ValueError(f"tradeoffs (K={self.tradeoffs}) must be at least the {robot.n_obj} objectives of "
                              f"{self.robot}: the simplex corners are always among the sampled trade-offs")
-        if self.ppo.cuda_graph and self.device == "cpu":
-            raise ValueError("ppo.cuda_graph needs a GPU (--device cuda); leave it off on the CPU")
+        for name, on in (("ppo.cuda_graph", self.ppo.cuda_graph), ("collect_cuda_graph", self.collect_cuda_graph)):
+            if on and self.device == "cpu":
+                raise ValueError(f"{name} needs a GPU (--device cuda); leave it off on the CPU")
         if (self.designs * self.tradeoffs) % self.ppo.minibatches:
             raise ValueError(f"ppo.minibatches={self.ppo.minibatches} must divide designs * tradeoffs = "
                              f"{self.designs * self.tradeoffs}, since minibatches are whole contexts")

@@ -21,6 +21,7 @@ from mocha_torch.runner.checkpoint import load_checkpoint, save_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
+from mocha_torch.runner.rollout import GraphedRollout, RolloutNoise, RolloutTally
 
 CHECKPOINT = "checkpoint.pt"
 SIGNAL_REPEAT_S = 10.0
@@ -78,6 +79,12 @@ class Trainer:
         self.raw_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # for the normaliser
         self.final_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # raw, for truncations
         self.episode_return = torch.zeros(N, env.n_obj, device=self.device)
+        self.noise = RolloutNoise.allocate(T, self.ppo, env)
+        self.tally = RolloutTally.zeros(env.n_obj, self.device)
+        self.w_world = torch.zeros(N, env.n_obj, device=self.device)  # each world's trade-off
+        if cfg.collect_cuda_graph and self.device.type != "cuda":
+            raise ValueError("collect_cuda_graph needs a GPU; leave it off on the CPU")
+        self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
         self.obs: torch.Tensor | None = None
@@ -105,32 +112,13 @@ class Trainer:
         over the worlds of every rank."""
         cfg, env, st, ppo = self.cfg, self.env, self.storage, self.ppo
         ppo.begin_rollout(self.contexts)
-        w_world = world_contexts(self.contexts[:, : self.n_obj], cfg.trials)  # [N, n_obj]
-        reward_sum = torch.zeros(self.n_obj, device=self.device)
-        finished = torch.zeros(self.n_obj, device=self.device)
-        finished_scalar = torch.zeros((), device=self.device)
-        count = torch.zeros((), device=self.device)
-        diverged = torch.zeros((), device=self.device)
-        obs = self.obs
-        for t in range(cfg.unroll):
-            obs_n = self.normalizer.normalize(obs)
-            action, u, log_prob, value = ppo.act(obs_n)
-            next_obs, rewards, terminated, truncated, info = env.step(action)
-            valid = ~info["diverged"]
-            st.add(t, obs=obs_n, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=value,
-                   terminated=terminated, truncated=truncated, valid=valid)
-            self.raw_obs[t] = obs
-            self.final_obs[t] = info["final_obs"]
-            valid_rewards = torch.where(valid[:, None], rewards, 0.0)
-            reward_sum += valid_rewards.sum(0)
-            self.episode_return += valid_rewards
-            done = (terminated | truncated).float()
-            finished += (self.episode_return * done[:, None]).sum(0)
-            finished_scalar += ((self.episode_return * w_world).sum(-1) * done).sum()
-            count += done.sum()
-            diverged += info["diverged"].sum()
-            self.episode_return *= 1.0 - done[:, None]
-            obs = next_obs
+        self.noise.draw(ppo, env)
+        self.w_world.copy_(world_contexts(self.contexts[:, : self.n_obj], cfg.trials))
+        self.tally.zero_()
+        if self.graphed_rollout is None:
+            obs = self._rollout_steps(self.obs)
+        else:
+            obs = self.graphed_rollout(self.obs, ppo.rollout_params())
         self.obs = obs
         # V(s_{t+1}): the next step's value, the bootstrap at the end, the final obs where truncated.
         st.next_values[:-1] = st.values[1:]
@@ -140,12 +128,36 @@ class Trainer:
             st.next_values[t] = torch.where(st.truncated[t, :, None], final, st.next_values[t])
         self.dist.update_normalizer(self.normalizer, self.raw_obs, mask=st.valid)  # with every rank's rows
         env.check_overflow()
-        reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(
-            reward_sum, finished, finished_scalar, count, diverged)
+        reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
         nan = torch.tensor(float("nan"), device=self.device)
         return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
                 "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
-                "reward_per_step": reward_sum / (cfg.unroll * cfg.num_worlds), "episodes": count, "diverged": diverged}
+                "reward_per_step": reward_sum / (cfg.unroll * cfg.num_worlds), "episodes": count.clone(), "diverged": diverged.clone()}  # the tally is reused
+
+    def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
+        """The `unroll` control steps of a rollout from `obs`; returns the last observation. No
+        random draws, host syncs or new inputs of its own: `GraphedRollout` can capture it."""
+        env, st, ppo, tally = self.env, self.storage, self.ppo, self.tally
+        for t in range(self.cfg.unroll):
+            obs_n = self.normalizer.normalize(obs)
+            action, u, log_prob, value = ppo.act(obs_n, self.noise.action[t])
+            next_obs, rewards, terminated, truncated, info = env.step(action, self.noise.reset[t])
+            valid = ~info["diverged"]
+            st.add(t, obs=obs_n, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=value,
+                   terminated=terminated, truncated=truncated, valid=valid)
+            self.raw_obs[t] = obs
+            self.final_obs[t] = info["final_obs"]
+            valid_rewards = torch.where(valid[:, None], rewards, 0.0)
+            tally.reward_sum += valid_rewards.sum(0)
+            self.episode_return += valid_rewards
+            done = (terminated | truncated).float()
+            tally.finished += (self.episode_return * done[:, None]).sum(0)
+            tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
+            tally.count += done.sum()
+            tally.diverged += info["diverged"].sum()
+            self.episode_return *= 1.0 - done[:, None]
+            obs = next_obs
+        return obs
 
     def train_iteration(self) -> dict[str, Any]:
         if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:

@@ -131,9 +131,16 @@ class BatchedSimulator:
             with wp.ScopedDevice(self._wp_device):
                 self._substeps()
             return
+        torch_stream = torch.cuda.current_stream(self.device)
+        if torch.cuda.is_current_stream_capturing():
+            # Inside a captured rollout (runner/rollout.py): its graph takes the substeps' kernels
+            # on torch's capturing stream; a graph cannot be launched into a capturing stream.
+            stream = wp.stream_from_torch(torch_stream)
+            with wp.ScopedStream(stream), wp.ScopedCapture(stream=stream, external=True):
+                self._substeps()
+            return
         # Warp runs on its own stream (CUDA cannot capture torch's default stream), ordered
         # after torch's pending work and before torch's next work by stream waits, not syncs.
-        torch_stream = torch.cuda.current_stream(self.device)
         warp_stream = wp.get_stream(self._wp_device)
         warp_stream.wait_stream(wp.stream_from_torch(torch_stream))
         with wp.ScopedStream(warp_stream):
