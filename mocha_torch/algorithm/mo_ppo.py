@@ -418,6 +418,17 @@ class MOPPO:
         return obs.unflatten(0, (self.G, self.C))
 
 
+def on_side_stream(device: torch.device, fn, *args):
+    """``fn(*args)`` on a fresh CUDA stream, ordered after and before the current stream's work:
+    the warm-up a CUDA graph capture needs (libraries initialise per stream)."""
+    side = torch.cuda.Stream(device)
+    side.wait_stream(torch.cuda.current_stream(device))
+    with torch.cuda.stream(side):
+        out = fn(*args)
+    torch.cuda.current_stream(device).wait_stream(side)
+    return out
+
+
 class _GraphedStep:
     """``MOPPO.minibatch_step`` captured once in a CUDA graph, then replayed per minibatch.
 
@@ -439,12 +450,7 @@ class _GraphedStep:
         ppo = self.ppo
         if self.warmed < self.WARMUP:
             self.warmed += 1
-            side = torch.cuda.Stream(ppo.device)
-            side.wait_stream(torch.cuda.current_stream(ppo.device))
-            with torch.cuda.stream(side):
-                out = ppo.minibatch_step(batch.select(idx), noise)
-            torch.cuda.current_stream(ppo.device).wait_stream(side)
-            return out
+            return on_side_stream(ppo.device, ppo.minibatch_step, batch.select(idx), noise)
         if self.graph is None:
             self.static, self.noise = batch.select(idx), noise.clone()
             ppo.optimizer.zero_grad(set_to_none=True)  # gradients are allocated inside the graph

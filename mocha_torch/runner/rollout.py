@@ -15,6 +15,8 @@ import torch
 from torch import Tensor
 from torch.utils._pytree import tree_leaves
 
+from mocha_torch.algorithm.mo_ppo import on_side_stream
+
 
 @dataclass
 class RolloutNoise:
@@ -76,12 +78,7 @@ class GraphedRollout:
     def __call__(self, obs: Tensor, params) -> Tensor:
         if not self.warmed:
             self.warmed = True
-            side = torch.cuda.Stream(obs.device)
-            side.wait_stream(torch.cuda.current_stream(obs.device))
-            with torch.cuda.stream(side):
-                out = self.steps(obs)
-            torch.cuda.current_stream(obs.device).wait_stream(side)
-            return out
+            return on_side_stream(obs.device, self.steps, obs)
         if self.graph is None:
             self.obs_in, self.params = obs.clone(), params
             self.graph = torch.cuda.CUDAGraph()

@@ -132,7 +132,8 @@ class Trainer:
         nan = torch.tensor(float("nan"), device=self.device)
         return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
                 "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
-                "reward_per_step": reward_sum / (cfg.unroll * cfg.num_worlds), "episodes": count.clone(), "diverged": diverged.clone()}  # the tally is reused
+                "reward_per_step": reward_sum / (cfg.unroll * cfg.num_worlds),
+                "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
 
     def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
         """The `unroll` control steps of a rollout from `obs`; returns the last observation. No
