@@ -97,6 +97,7 @@ class BatchedSimulator:
         self.time = wp.to_torch(self.data.time)  # [N]
         self.overflow = wp.to_torch(self.data.overflow)  # [N] bitmask, sticky until we clear it
         self._graph = None
+        self._within_torch_graphs: list = []  # Warp's records of steps captured into torch graphs
 
     @property
     def nq(self) -> int:
@@ -136,8 +137,9 @@ class BatchedSimulator:
             # Inside a captured rollout (runner/rollout.py): its graph takes the substeps' kernels
             # on torch's capturing stream; a graph cannot be launched into a capturing stream.
             stream = wp.stream_from_torch(torch_stream)
-            with wp.ScopedStream(stream), wp.ScopedCapture(stream=stream, external=True):
+            with wp.ScopedStream(stream), wp.ScopedCapture(stream=stream, external=True) as capture:
                 self._substeps()
+            self._within_torch_graphs.append(capture.graph)  # it owns what Warp allocated for those kernels
             return
         # Warp runs on its own stream (CUDA cannot capture torch's default stream), ordered
         # after torch's pending work and before torch's next work by stream waits, not syncs.
