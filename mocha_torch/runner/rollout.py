@@ -27,7 +27,7 @@ class RolloutNoise:
 
     @classmethod
     def allocate(cls, steps: int, ppo, env) -> RolloutNoise:
-        return cls(torch.empty(steps, ppo.G, ppo.C, env.action_dim, device=ppo.device),
+        return cls(torch.empty(steps, *ppo.action_noise_shape, device=ppo.device),
                    torch.empty(steps, *env.reset_noise_shape, device=env.device))
 
     def draw(self, ppo, env) -> None:

@@ -82,8 +82,6 @@ class Trainer:
         self.noise = RolloutNoise.allocate(T, self.ppo, env)
         self.tally = RolloutTally.zeros(env.n_obj, self.device)
         self.w_world = torch.zeros(N, env.n_obj, device=self.device)  # each world's trade-off
-        if cfg.collect_cuda_graph and self.device.type != "cuda":
-            raise ValueError("collect_cuda_graph needs a GPU; leave it off on the CPU")
         self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
