@@ -7,7 +7,8 @@ pareto/front.json, pareto/summary.json) for one robot. The figure is `plots.plot
 saved fronts (3-D and its slices for three objectives, each objective's extreme starred). The
 table row of each run, in Markdown: the front's hypervolume and spacing (NSGA-III, and the
 random search of the same evaluations), env steps, training wall-clock (the last history row's,
-quick evaluations included), median env steps/s, and the walker's leg symmetry where there is one.
+quick evaluations included), median env steps/s, the card (from the run's system.jsonl, else
+`--card`), and the walker's leg symmetry where there is one.
 """
 
 from __future__ import annotations
@@ -40,17 +41,26 @@ def table_cells(label: str, path: Path, card: str) -> list[str]:
     nsga3, random = summary["nsga3"], summary["random"]
     cells = [label, summary["robot"], f"{nsga3['hypervolume']['mean']:.4g}", f"{nsga3['spacing']['mean']:.4g}",
              f"{random['hypervolume']['mean']:.4g}", f"{train[-1]['env_steps']:.4g}",
-             f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", card]
+             f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", trained_on(path) or card]
     if summary.get("leg_symmetry"):
         cells.append(f"{summary['leg_symmetry']['share_within_10_percent']:.2f}")
     return cells
+
+
+def trained_on(path: Path) -> str:
+    """The devices the run's starts recorded (`system.jsonl`, written by runs since it existed)."""
+    system = path / "system.jsonl"
+    if not system.is_file():
+        return ""
+    rows = [json.loads(line) for line in system.read_text().splitlines() if line.strip()]
+    return " + ".join(dict.fromkeys(row["device"] for row in rows))
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=run_dir, metavar="LABEL=RUN_DIR")
     parser.add_argument("-o", "--output", required=True, type=Path, help="the figure (.png)")
-    parser.add_argument("--card", default="", help="the card the runs trained on, for the table")
+    parser.add_argument("--card", default="", help="the card, for runs without system.jsonl")
     parser.add_argument("--title", default="")
     args = parser.parse_args()
     fronts, names = {}, None

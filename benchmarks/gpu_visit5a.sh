@@ -3,14 +3,17 @@
 # after one update? time per update, fp32 and TF32), the captured rollout against the eager
 # one (same steps? time per rollout), then end to end: cheetah MDH trainings of the same length
 # with TF32, eager, with the captured update, and with both graphs (E2E_MODES), their quick
-# evaluations the learning check (compare_runs.py on e2e_*.jsonl). PARTS: check, collect, e2e.
+# evaluations the learning check (compare_runs.py on e2e_*.jsonl). PARTS: check, collect, e2e;
+# ROBOTS: the robots of the rollout check.
 . "$(dirname "$0")/gpu_lib.sh"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt
 case " ${PARTS:-check collect e2e} " in *" check "*)
   python benchmarks/cuda_graph_update.py --json $OUT/cuda_graph.json 2>&1 | quiet | tee $OUT/cuda_graph.log ;; esac
 case " ${PARTS:-check collect e2e} " in *" collect "*)
-  python benchmarks/cuda_graph_collect.py --tf32 --json $OUT/cuda_graph_collect.json 2>&1 | quiet \
-    | tee $OUT/cuda_graph_collect.log ;; esac
+  for robot in ${ROBOTS:-cheetah}; do
+    timeout ${COLLECT_S:-200} python benchmarks/cuda_graph_collect.py --robot $robot --tf32 \
+      --json $OUT/cuda_graph_collect_$robot.json 2>&1 | quiet | tee $OUT/cuda_graph_collect_$robot.log
+  done ;; esac
 case " ${PARTS:-check collect e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
 declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="--ppo.cuda-graph true --collect-cuda-graph true")
 for mode in ${E2E_MODES:-eager update both}; do

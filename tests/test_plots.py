@@ -70,6 +70,9 @@ def test_front_comparison_overlays_runs_and_tabulates_their_files(tmp_path):
     legs = {"designs": 4, "relative_difference": {}, "share_within_10_percent": 0.75}
     a = fake_searched_run(tmp_path / "a", ["run", "energy"], [[3.0, 1.0], [1.0, 3.0]], legs)
     b = fake_searched_run(tmp_path / "b", ["run", "energy"], [[2.0, 2.0]], legs)
+    starts = [{"iteration": 0, "device": "NVIDIA H100"}, {"iteration": 5, "device": "NVIDIA H200"},
+              {"iteration": 9, "device": "NVIDIA H100"}]  # started, resumed on another card, and back
+    (b / "system.jsonl").write_text("".join(json.dumps(row) + "\n" for row in starts))
     done = compare_fronts(f"MDH={a}", f"MDMLP={b}", "-o", tmp_path / "f.png", "--card", "H200")
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "f.png").stat().st_size > 1000
@@ -77,7 +80,8 @@ def test_front_comparison_overlays_runs_and_tabulates_their_files(tmp_path):
     # hypervolume, spacing, random HV from summary.json; last env steps, wall-clock from the history;
     # the median rate skips the first two iterations; the legs' share from leg_symmetry
     assert rows[0] == "| MDH | walker | 12.5 | 0.25 | 10 | 3000 | 6 s | 1 | H200 | 0.75 |"
-    assert rows[1].startswith("| MDMLP |")
+    # the card: --card for a run without system.jsonl, else each card its starts recorded, once
+    assert rows[1].startswith("| MDMLP |") and "| NVIDIA H100 + NVIDIA H200 |" in rows[1]
 
 
 def test_front_comparison_of_two_robots_is_refused(tmp_path):

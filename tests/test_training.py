@@ -67,6 +67,10 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path):
     for a, b in zip(full.ppo.params, resumed.ppo.params):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
     torch.testing.assert_close(full.normalizer.mean, resumed.normalizer.mean, rtol=0, atol=0)
+    # each start records where it ran, so a run resumed on another machine names both
+    starts = [json.loads(line) for line in (tmp_path / "b" / "run" / "system.jsonl").read_text().splitlines()]
+    assert [row["iteration"] for row in starts] == [0, 4]
+    assert starts[0]["device"] and starts[0]["torch"] == torch.__version__ and starts[0]["processes"] == 1
 
 
 def test_checkpoint_contents_and_config_file(tmp_path):

@@ -6,15 +6,23 @@ gradient norm, explained variance per objective), `eval/` (the quick evaluation 
 hypervolume and spacing) and `health/` (diverged worlds reset).
 
 Under data-parallel training only rank 0's logger is enabled: it alone writes TensorBoard,
-`config.json`, `history.jsonl` and the progress bar, from metrics already combined over ranks.
+`config.json`, `history.jsonl`, `system.jsonl` and the progress bar, from metrics already
+combined over ranks.
 """
 
 from __future__ import annotations
 
 import json
+import platform
 import time
+from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+import torch
+
+SYSTEM_FILE = "system.jsonl"
+STACK = ("torch", "warp-lang", "mujoco", "mujoco-warp")
 
 
 class TrainLogger:
@@ -38,6 +46,9 @@ class TrainLogger:
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
         trainer.save_config()
+        with open(self.run_dir / SYSTEM_FILE, "a") as f:  # one row per start: a resumed run may move machines
+            f.write(json.dumps({"iteration": trainer.iteration, **system_info(trainer.device, trainer.dist.world_size)})
+                    + "\n")
         self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=trainer.env_steps or None)
         counts = trainer.param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
@@ -138,3 +149,23 @@ class TrainLogger:
         print(f"{state}: checkpoint in {self.run_dir / 'checkpoint.pt'}, curves in {self.run_dir / 'curves.png'}, "
               f"TensorBoard: tensorboard --logdir {self.run_dir}",
               flush=True)
+
+
+def system_info(device: torch.device, world_size: int = 1) -> dict[str, Any]:
+    """The hardware and versions a run trained on, so that its figures can name them."""
+    if device.type == "cuda":
+        name = torch.cuda.get_device_name(device)
+    else:
+        cpuinfo = Path("/proc/cpuinfo")
+        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
+                  if line.startswith("model name")] if cpuinfo.exists() else []
+        name = models[0] if models else platform.processor() or platform.machine()
+    return {"device": name, "processes": world_size, "cuda": torch.version.cuda, "python": platform.python_version(),
+            **{package: _version(package) for package in STACK}}
+
+
+def _version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:  # e.g. put on PYTHONPATH without its metadata
+        return None
