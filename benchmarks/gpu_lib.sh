@@ -3,6 +3,9 @@
 set -o pipefail
 quiet() { grep -v -E "Warp CUDA warning|Module .* load on device|^Warp [0-9]" ; }
 
+# keep RUN TARBALL: the run directory without its checkpoints (too large to bring back).
+keep() { tar czf $2.tmp -C $1 --exclude='checkpoint*.pt' . && mv $2.tmp $2; }
+
 # front_trajectories RUN DEST TRADEOFF: rollouts for videos (rendered later, anywhere) of each
 # objective's best entry of RUN's Design Pareto front, and of the generalist at TRADEOFF.
 front_trajectories() {

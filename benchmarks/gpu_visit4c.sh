@@ -13,12 +13,14 @@ for robot in ${ROBOTS:-cheetah walker}; do
     ( time timeout -s TERM ${TRAIN_S:-400} python -m mocha_torch train $robot --arch $arch --run-dir $RUN \
       --steps ${BUDGET:-3e7} --tf32 true --progress false --eval-every 5 --checkpoint-every 1000 ) 2>&1 | quiet \
       > $OUT/train_${robot}_${arch}.log
+    keep $RUN $OUT/cmp_${robot}_${arch}.tar.gz  # what is done so far comes back if the command is cut off
     ( time timeout ${PARETO_S:-200} python -m mocha_torch pareto $RUN ${PARETO_ARGS:---seeds 0} ) 2>&1 | quiet \
       > $OUT/pareto_${robot}_${arch}.log
+    keep $RUN $OUT/cmp_${robot}_${arch}.tar.gz
     ( time timeout ${GENERALIST_S:-120} python -m mocha_torch generalist $RUN $GENERALIST_ARGS ) 2>&1 | quiet \
       > $OUT/generalist_${robot}_${arch}.log
     if [ $robot = walker ] && [ $arch = mdh ]; then front_trajectories $RUN $RUN/trajectories 0.5,0.5; fi
-    tar czf $OUT/cmp_${robot}_${arch}.tar.gz -C $RUN --exclude='checkpoint*.pt' .
+    keep $RUN $OUT/cmp_${robot}_${arch}.tar.gz
     echo "== $robot $arch"; grep -E "real" $OUT/train_${robot}_${arch}.log
     grep -E "hypervolume|real" $OUT/pareto_${robot}_${arch}.log | tail -2
   done
