@@ -40,7 +40,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shlex
 import statistics
 import subprocess
@@ -62,6 +61,7 @@ from mocha_torch.networks import distributions  # noqa: E402
 from mocha_torch.plots import read_history  # noqa: E402
 from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
 from mocha_torch.runner.config import resolve  # noqa: E402
+from mocha_torch.system import device_name  # noqa: E402
 from mocha_torch.runner.run import Run  # noqa: E402
 from mocha_torch.runner.trainer import CHECKPOINT, Trainer  # noqa: E402
 from mocha_torch.search.pareto import simplex_grid  # noqa: E402
@@ -181,13 +181,11 @@ def finished(run_dir: Path, steps: int) -> bool:
 def machine(preset: str) -> dict[str, Any]:
     """Versions (as throughput.py records them), the card under the `gpu` preset, the CPU model
     and core count, the git commit."""
-    cpu = next((line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
-                if line.startswith("model name")), platform.processor())
     git = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     dirty = subprocess.run(["git", "status", "--short"], cwd=ROOT, capture_output=True, text=True).stdout.split("\n")
     device = torch.device("cuda" if preset == "gpu" else "cpu")
-    return describe(device) | {"cpu": cpu, "cores": os.cpu_count(), "git_commit": git,
-                                            "git_uncommitted": [line for line in dirty if line]}
+    return describe(device) | {"cpu": device_name(torch.device("cpu")), "cores": os.cpu_count(), "git_commit": git,
+                               "git_uncommitted": [line for line in dirty if line]}
 
 
 def run_all(args: argparse.Namespace) -> dict[str, Any]:

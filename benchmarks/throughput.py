@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import statistics
 import time
 
@@ -30,6 +29,7 @@ import torch
 
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
+from mocha_torch.system import device_name, versions
 
 
 def synchronize(device: torch.device) -> None:
@@ -143,17 +143,8 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
 
 
 def describe(device: torch.device) -> dict:
-    import mujoco
-    import mujoco_warp
-    import warp
-
-    info = {"torch": torch.__version__, "warp": warp.__version__, "mujoco": mujoco.__version__,
-            "mujoco_warp": mujoco_warp.__version__, "python": platform.python_version(), "device": str(device)}
-    if device.type == "cuda":
-        info["card"] = torch.cuda.get_device_name(device)
-    else:
-        info["cpu"] = platform.processor() or platform.machine()
-    return info
+    """The versions, the device, and its name as `card` (GPU) or `cpu`."""
+    return {**versions(), "device": str(device), "card" if device.type == "cuda" else "cpu": device_name(device)}
 
 
 def main() -> None:

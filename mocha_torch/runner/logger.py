@@ -13,16 +13,13 @@ combined over ranks.
 from __future__ import annotations
 
 import json
-import platform
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-import torch
+from ..system import device_name, versions
 
 SYSTEM_FILE = "system.jsonl"
-STACK = ("torch", "warp-lang", "mujoco", "mujoco-warp")
 
 
 class TrainLogger:
@@ -47,8 +44,8 @@ class TrainLogger:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         trainer.save_config()
         with open(self.run_dir / SYSTEM_FILE, "a") as f:  # one row per start: a resumed run may move machines
-            f.write(json.dumps({"iteration": trainer.iteration, **system_info(trainer.device, trainer.dist.world_size)})
-                    + "\n")
+            f.write(json.dumps({"iteration": trainer.iteration, "device": device_name(trainer.device),
+                                "processes": trainer.dist.world_size, **versions()}) + "\n")
         self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=trainer.env_steps or None)
         counts = trainer.param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
@@ -150,22 +147,3 @@ class TrainLogger:
               f"TensorBoard: tensorboard --logdir {self.run_dir}",
               flush=True)
 
-
-def system_info(device: torch.device, world_size: int = 1) -> dict[str, Any]:
-    """The hardware and versions a run trained on, so that its figures can name them."""
-    if device.type == "cuda":
-        name = torch.cuda.get_device_name(device)
-    else:
-        cpuinfo = Path("/proc/cpuinfo")
-        models = [line.split(":", 1)[1].strip() for line in cpuinfo.read_text().splitlines()
-                  if line.startswith("model name")] if cpuinfo.exists() else []
-        name = models[0] if models else platform.processor() or platform.machine()
-    return {"device": name, "processes": world_size, "cuda": torch.version.cuda, "python": platform.python_version(),
-            **{package: _version(package) for package in STACK}}
-
-
-def _version(package: str) -> str | None:
-    try:
-        return metadata.version(package)
-    except metadata.PackageNotFoundError:  # e.g. put on PYTHONPATH without its metadata
-        return None
