@@ -136,8 +136,10 @@ class BatchedSimulator:
         if torch.cuda.is_current_stream_capturing():
             # Inside a captured rollout (runner/rollout.py): its graph takes the substeps' kernels
             # on torch's capturing stream; a graph cannot be launched into a capturing stream.
+            # No stream sync on entry: a wait on Warp's uncaptured stream breaks the capture
+            # (CUDA error 905, seen on an H100).
             stream = wp.stream_from_torch(torch_stream)
-            with wp.ScopedStream(stream), wp.ScopedCapture(stream=stream, external=True) as capture:
+            with wp.ScopedStream(stream, sync_enter=False), wp.ScopedCapture(stream=stream, external=True) as capture:
                 self._substeps()
             self._within_torch_graphs.append(capture.graph)  # it owns what Warp allocated for those kernels
             return
