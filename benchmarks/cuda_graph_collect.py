@@ -23,6 +23,7 @@ import torch
 
 from mocha_torch.runner.config import resolve
 from mocha_torch.runner.trainer import Trainer
+from mocha_torch.system import device_name, versions
 
 
 def rollouts(cfg, run_dir: str, count: int) -> tuple[list[dict], list[float]]:
@@ -59,7 +60,7 @@ def main() -> None:
             runs[name] = rollouts(resolve(args.robot, "gpu", {}, overrides, True), run_dir, args.rollouts)
     diffs = {other: [{k: (a[k] - b[k]).abs().max().item() for k in a}
                      for a, b in zip(runs["eager"][0], runs[other][0])] for other in ("eager again", "graphed")}
-    result = {"card": torch.cuda.get_device_name(), "torch": torch.__version__, "robot": args.robot,
+    result = {"card": device_name(torch.device("cuda")), **versions(), "robot": args.robot,
               "arch": args.arch, "tf32": args.tf32, "rollouts": args.rollouts, "max_difference_from_eager": diffs,
               "collect_s": {name: statistics.median(times[2:]) for name, (_, times) in runs.items()}}
     for other, rows in diffs.items():

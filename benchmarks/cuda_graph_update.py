@@ -24,6 +24,7 @@ import torch
 from mocha_torch.algorithm.mo_ppo import MOPPO
 from mocha_torch.runner.config import resolve
 from mocha_torch.runner.trainer import Trainer
+from mocha_torch.system import device_name, versions
 
 
 def timed_update(ppo: MOPPO, trainer: Trainer) -> float:
@@ -71,7 +72,7 @@ def main() -> None:
             rows.append(row)
             print(f"tf32={tf32}: update eager {row['eager_s']:.4f} s, graphed {row['graphed_s']:.4f} s, "
                   f"speedup {row['speedup']:.2f}x", flush=True)
-    result = {"card": torch.cuda.get_device_name(), "torch": torch.__version__, "robot": args.robot,
+    result = {"card": device_name(torch.device("cuda")), **versions(), "robot": args.robot,
               "arch": args.arch, "worlds": cfg.num_worlds, "steps_per_iteration": cfg.steps_per_iteration,
               "max_param_difference": diff, "largest_parameter": scale, "rows": rows}
     if args.json:
