@@ -61,10 +61,10 @@ from mocha_torch.networks import distributions  # noqa: E402
 from mocha_torch.plots import read_history  # noqa: E402
 from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
 from mocha_torch.runner.config import resolve  # noqa: E402
-from mocha_torch.system import device_name  # noqa: E402
 from mocha_torch.runner.run import Run  # noqa: E402
 from mocha_torch.runner.trainer import CHECKPOINT, Trainer  # noqa: E402
 from mocha_torch.search.pareto import simplex_grid  # noqa: E402
+from mocha_torch.system import device_name  # noqa: E402
 from throughput import describe  # noqa: E402
 
 DOC = ROOT / "docs" / "ablations.md"

@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mocha_torch.plots import plot_front, read_history
+from mocha_torch.plots import plot_front, read_history, read_jsonl
+from mocha_torch.runner.logger import SYSTEM_FILE
 
 
 def run_dir(text: str) -> tuple[str, Path]:
@@ -49,11 +50,10 @@ def table_cells(label: str, path: Path, card: str) -> list[str]:
 
 def trained_on(path: Path) -> str:
     """The devices the run's starts recorded (`system.jsonl`, written by runs since it existed)."""
-    system = path / "system.jsonl"
+    system = path / SYSTEM_FILE
     if not system.is_file():
         return ""
-    rows = [json.loads(line) for line in system.read_text().splitlines() if line.strip()]
-    return " + ".join(dict.fromkeys(row["device"] for row in rows))
+    return " + ".join(dict.fromkeys(row["device"] for row in read_jsonl(system)))
 
 
 def main() -> None:

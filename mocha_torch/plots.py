@@ -72,11 +72,16 @@ def plot_fixed_design_fronts(fronts: dict[str, np.ndarray], hypervolumes: dict[s
     return plot_front(labelled, objective_names, path, title="fixed-design fronts")
 
 
-def read_history(history_path: Path) -> tuple[list[dict], list[dict]]:
-    """A run's history.jsonl as (training rows, quick-evaluation rows)."""
+def read_jsonl(path: Path) -> list[dict]:
+    """The rows of a JSON-lines file (a run's history.jsonl or system.jsonl)."""
     import json
 
-    rows = [json.loads(line) for line in Path(history_path).read_text().splitlines() if line.strip()]
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+def read_history(history_path: Path) -> tuple[list[dict], list[dict]]:
+    """A run's history.jsonl as (training rows, quick-evaluation rows)."""
+    rows = read_jsonl(history_path)
     return [r for r in rows if "charts/env_steps_per_s" in r], [r for r in rows if "eval/hypervolume" in r]
 
 

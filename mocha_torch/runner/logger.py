@@ -146,4 +146,3 @@ class TrainLogger:
         print(f"{state}: checkpoint in {self.run_dir / 'checkpoint.pt'}, curves in {self.run_dir / 'curves.png'}, "
               f"TensorBoard: tensorboard --logdir {self.run_dir}",
               flush=True)
-
