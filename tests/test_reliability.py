@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import random
 import re
 import shlex
@@ -539,6 +540,27 @@ def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path):
     iteration = load_checkpoint(run / "checkpoint.pt")["iteration"]
     assert seen <= iteration < target
     assert not (run / "checkpoint.pt.tmp").exists()
+
+
+def test_a_signal_during_the_final_checkpoint_lets_it_finish(tmp_path, monkeypatch):
+    reached_outside = []
+    previous = signal.signal(signal.SIGTERM, lambda *_: reached_outside.append(True))  # not the default: a kill
+    trainer = Trainer(tiny_config(steps=2 * TINY_STEPS, checkpoint_every=1000), tmp_path / "run")
+    saves = []
+
+    def save(path=None):  # the only save is the final one (checkpoint_every > iterations)
+        saves.append(trainer.iteration)
+        os.kill(os.getpid(), signal.SIGTERM)  # as `timeout -s TERM` would, just as the run ends
+        return Trainer.save(trainer, path)
+
+    monkeypatch.setattr(trainer, "save", save)
+    try:
+        trainer.run()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert saves == [2] and not reached_outside  # the trainer's handler took it, not the default one
+    assert load_checkpoint(tmp_path / "run" / "checkpoint.pt")["iteration"] == 2
+    assert (tmp_path / "run" / "curves.png").is_file()
 
 
 # --- forced blow-ups -----------------------------------------------------------------------

@@ -188,8 +188,11 @@ class Trainer:
                     self.save()
                 if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
                     self.save(self.run_dir / f"checkpoint_{self.iteration:06d}.pt")
-        self.save()
-        self.logger.close(interrupted=self._stop)
+            # Still under the handlers: a signal now (a job's time limit) lets the last
+            # checkpoint and the curves finish instead of killing the process mid-save.
+            interrupted = self._stop
+            self.save()
+            self.logger.close(interrupted=interrupted)
 
     def _stop_agreed(self) -> bool:
         """Whether to stop now. Under several ranks all of them agree (a signal seen by any rank
