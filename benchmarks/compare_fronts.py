@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 from pathlib import Path
 
 import numpy as np
 
-from mocha_torch.plots import plot_front, read_history, read_jsonl
+from mocha_torch.plots import median_over_iterations, plot_front, read_history, read_jsonl
 from mocha_torch.runner.logger import SYSTEM_FILE
 
 
@@ -38,7 +37,7 @@ def run_dir(text: str) -> tuple[str, Path]:
 def table_cells(label: str, path: Path, card: str) -> list[str]:
     summary = json.loads((path / "pareto/summary.json").read_text())
     train, _ = read_history(path / "history.jsonl")
-    rate = statistics.median(r["charts/env_steps_per_s"] for r in train[2:] or train)  # first iterations compile
+    rate = median_over_iterations(train)
     nsga3, random = summary["nsga3"], summary["random"]
     cells = [label, summary["robot"], f"{nsga3['hypervolume']['mean']:.4g}", f"{nsga3['spacing']['mean']:.4g}",
              f"{random['hypervolume']['mean']:.4g}", f"{train[-1]['env_steps']:.4g}",

@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from mocha_torch.plots import read_jsonl
+
 
 def train(launcher: list[str], robot: str, steps: str, run_dir: Path, extra: list[str]) -> dict:
     command = [*launcher, "-m", "mocha_torch", "train", robot, "--steps", steps, "--run-dir", str(run_dir),
@@ -27,8 +29,7 @@ def train(launcher: list[str], robot: str, steps: str, run_dir: Path, extra: lis
     start = time.perf_counter()
     subprocess.run(command, check=True)
     wall = time.perf_counter() - start
-    rows = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
-    return {"command": " ".join(command), "wall_s": wall, "rows": rows}
+    return {"command": " ".join(command), "wall_s": wall, "rows": read_jsonl(run_dir / "history.jsonl")}
 
 
 def summary(result: dict, skip: int) -> dict:

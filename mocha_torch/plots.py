@@ -85,24 +85,42 @@ def read_history(history_path: Path) -> tuple[list[dict], list[dict]]:
     return [r for r in rows if "charts/env_steps_per_s" in r], [r for r in rows if "eval/hypervolume" in r]
 
 
-def plot_run_comparison(histories: dict[str, Path], path: Path) -> Path:
-    """The quick evaluation front's hypervolume and spacing of several runs, against env steps
-    and against training wall-clock, one line per run."""
+def median_over_iterations(train: list[dict], key: str = "charts/env_steps_per_s") -> float:
+    """The median of a training-row metric, skipping the first two iterations (compilation,
+    kernel loads and graph capture slow them) where there are more."""
+    import statistics
+
+    return statistics.median(r[key] for r in train[2:] or train)
+
+
+def plot_front_curves(series: dict[str, list[dict]], path: Path, what: str) -> Path:
+    """Hypervolume and spacing of several runs' fronts against env steps and against training
+    wall-clock, one line per run; each row has `env_steps`, `wall_s`, `hypervolume`, `spacing`."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
+    for label, rows in series.items():
+        for row, metric in enumerate(("hypervolume", "spacing")):
+            for col, x in enumerate(("env_steps", "wall_s")):
+                axes[row, col].plot([r[x] for r in rows], [r[metric] for r in rows], marker="o", label=label)
+    for row, metric in enumerate(("hypervolume", "spacing")):
+        for col, x in enumerate(("env steps", "training wall-clock (s)")):
+            axes[row, col].set(title=f"{what}: {metric}", xlabel=x)
+    axes[0, 0].legend()
+    fig.tight_layout(), fig.savefig(path), plt.close(fig)
+    return Path(path)
+
+
+def plot_run_comparison(histories: dict[str, Path], path: Path) -> Path:
+    """The quick evaluation front's hypervolume and spacing of several runs (their history.jsonl),
+    against env steps and against training wall-clock."""
+    series = {}
     for label, history in histories.items():
         _, evals = read_history(history)
         if not evals:
             raise ValueError(f"{history} has no quick evaluation rows: train with --eval-every N > 0")
-        for row, metric in enumerate(("hypervolume", "spacing")):
-            for col, x in enumerate(("env_steps", "charts/wall_s")):
-                axes[row, col].plot([r[x] for r in evals], [r[f"eval/{metric}"] for r in evals], marker="o", label=label)
-    for row, metric in enumerate(("hypervolume", "spacing")):
-        for col, x in enumerate(("env steps", "training wall-clock (s)")):
-            axes[row, col].set(title=f"quick evaluation front: {metric}", xlabel=x)
-    axes[0, 0].legend()
-    fig.tight_layout(), fig.savefig(path), plt.close(fig)
-    return Path(path)
+        series[label] = [{"env_steps": r["env_steps"], "wall_s": r["charts/wall_s"],
+                          "hypervolume": r["eval/hypervolume"], "spacing": r["eval/spacing"]} for r in evals]
+    return plot_front_curves(series, path, "quick evaluation front")
 
 
 def plot_history(history_path: Path, path: Path) -> Path:

@@ -15,7 +15,8 @@ ROOT = Path(__file__).resolve().parent.parent
 def write_history(path, hypervolumes):
     rows = []
     for i, hv in enumerate(hypervolumes, start=1):
-        rows.append({"iteration": i, "env_steps": 1000 * i, "charts/env_steps_per_s": 1.0, "charts/wall_s": 2.0 * i})
+        rows.append({"iteration": i, "env_steps": 1000 * i, "charts/env_steps_per_s": 1.0, "charts/wall_s": 2.0 * i,
+                     "charts/collect_s": 0.25 * i, "charts/learn_s": 0.5})
         rows.append({"iteration": i, "env_steps": 1000 * i, "eval/hypervolume": hv, "eval/spacing": 0.1,
                      "charts/wall_s": 2.0 * i + 1})
     path.write_text("".join(json.dumps(r) + "\n" for r in rows))
@@ -91,3 +92,39 @@ def test_front_comparison_of_two_robots_is_refused(tmp_path):
     assert done.returncode != 0 and "compare one robot" in done.stderr
     missing = compare_fronts(f"a={tmp_path}", "-o", tmp_path / "f.png")
     assert missing.returncode != 0 and "mocha-torch pareto" in missing.stderr
+
+
+def learning_check(*args):
+    return subprocess.run([sys.executable, str(ROOT / "benchmarks/learning_check.py"), *map(str, args)],
+                          capture_output=True, text=True, cwd=ROOT)
+
+
+def searched_run_with_hypervolume(path, hypervolume):
+    path = fake_searched_run(path, ["run", "energy"], [[1.0, 1.0]])
+    summary = json.loads((path / "pareto/summary.json").read_text())
+    summary["nsga3"]["hypervolume"]["mean"] = hypervolume
+    (path / "pareto/summary.json").write_text(json.dumps(summary))
+    return path
+
+
+def test_learning_check_pairs_seeds_against_the_baseline(tmp_path):
+    hv = {("eager", 0): 10.0, ("eager", 1): 20.0, ("graphs", 0): 12.0, ("graphs", 1): 18.0, ("graphs", 2): 30.0}
+    runs = [f"{m}:{s}={searched_run_with_hypervolume(tmp_path / f'{m}{s}', v)}" for (m, s), v in hv.items()]
+    done = learning_check(*runs, "--json", tmp_path / "check.json")
+    assert done.returncode == 0, done.stderr
+    # one row per run: its hypervolume, the last quick evaluation (3.0), the median collect time
+    # without the first two iterations (the third's, 0.75)
+    assert "| graphs | 2 | 30 | 0.25 | 10 | 3 | 3000 | 1 | 0.7500 | 0.5000 |" in done.stdout
+    # graphs vs eager over seeds 0 and 1 only: +20% and -10%, mean +5%, s.e. 0.212 / sqrt(2) = 15%
+    assert "| graphs | 3 | 20 | 9.17 | 1 | +5.0% +- 15.0% | 1 of 2 |" in done.stdout
+    saved = json.loads((tmp_path / "check.json").read_text())
+    assert saved["baseline"] == "eager" and saved["modes"]["graphs"]["paired"]["seeds"] == [0, 1]
+    assert saved["modes"]["eager"]["hypervolume_mean"] == 15.0
+
+
+def test_learning_check_names_bad_runs(tmp_path):
+    run = searched_run_with_hypervolume(tmp_path / "r", 1.0)
+    assert "MODE:SEED=RUN_DIR" in learning_check(f"eager={run}").stderr
+    assert "given twice" in learning_check(f"a:0={run}", f"a:0={run}").stderr
+    assert "--baseline 'x'" in learning_check(f"a:0={run}", "--baseline", "x").stderr
+    assert "mocha-torch pareto" in learning_check(f"a:0={tmp_path}").stderr

@@ -1,0 +1,104 @@
+"""The learning check of a speed change: runs with and without it, one per seed, searched alike.
+
+  python benchmarks/learning_check.py MODE:SEED=RUN_DIR [MODE:SEED=RUN_DIR ...] [--baseline MODE] [--json FILE]
+
+Every RUN_DIR holds what `mocha-torch train` and `mocha-torch pareto` wrote (history.jsonl,
+pareto/summary.json). A change passes when it does not lower the Design Pareto front's
+hypervolume at a fixed number of env steps (issue 5), so the runs of one check should share
+their env steps, configuration and search. Prints, in Markdown: one row per run (the front's
+hypervolume and spacing, the random search's hypervolume, the last quick-evaluation
+hypervolume, median env steps/s, collection and update seconds); per mode the mean
+and standard deviation over its seeds; and per mode other than the baseline, over the seeds
+both have, the mean relative hypervolume change against the baseline, its standard error, and
+how many seeds went up. The spread between seeds is the scale to read a change against. Rates compare only between
+runs on one card (compare_fronts.py names each run's card from its system.jsonl).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+from mocha_torch.plots import median_over_iterations, read_history
+
+
+def run_arg(text: str) -> tuple[str, int, Path]:
+    key, sep, where = text.partition("=")
+    mode, colon, seed = key.partition(":")
+    if not sep or not colon or not mode or not seed.isdigit() or not where:
+        raise argparse.ArgumentTypeError(f"expected MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0), got {text!r}")
+    path = Path(where)
+    for needed in ("history.jsonl", "pareto/summary.json"):
+        if not (path / needed).is_file():
+            raise argparse.ArgumentTypeError(f"{path / needed} does not exist: train, then run "
+                                             f"`mocha-torch pareto` first")
+    return mode, int(seed), path
+
+
+def measure(path: Path) -> dict:
+    summary = json.loads((path / "pareto/summary.json").read_text())
+    train, evals = read_history(path / "history.jsonl")
+    return {"hypervolume": summary["nsga3"]["hypervolume"]["mean"], "spacing": summary["nsga3"]["spacing"]["mean"],
+            "random_hypervolume": summary["random"]["hypervolume"]["mean"], "env_steps": train[-1]["env_steps"],
+            "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
+            "env_steps_per_s": median_over_iterations(train),
+            "collect_s": median_over_iterations(train, "charts/collect_s"),
+            "update_s": median_over_iterations(train, "charts/learn_s")}
+
+
+def paired(runs: dict[tuple[str, int], dict], mode: str, baseline: str) -> dict | None:
+    seeds = sorted(s for m, s in runs if m == mode and (baseline, s) in runs)
+    if not seeds:
+        return None
+    change = [runs[mode, s]["hypervolume"] / runs[baseline, s]["hypervolume"] - 1 for s in seeds]
+    sem = statistics.stdev(change) / len(change) ** 0.5 if len(change) > 1 else float("nan")
+    return {"seeds": seeds, "mean_change": statistics.mean(change), "standard_error": sem,
+            "seeds_up": sum(c > 0 for c in change)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=run_arg, metavar="MODE:SEED=RUN_DIR")
+    parser.add_argument("--baseline", help="the mode the others are compared with (default: the first run's)")
+    parser.add_argument("--json", type=Path, help="also write every number here")
+    args = parser.parse_args()
+    runs: dict[tuple[str, int], dict] = {}
+    for mode, seed, path in args.runs:
+        if (mode, seed) in runs:
+            parser.error(f"{mode}:{seed} is given twice")
+        runs[mode, seed] = measure(path)
+    modes = list(dict.fromkeys(m for m, _ in runs))
+    baseline = args.baseline or modes[0]
+    if baseline not in modes:
+        parser.error(f"--baseline {baseline!r} is none of the modes given: {', '.join(modes)}")
+
+    print("| mode | seed | hypervolume | spacing | random search HV | last quick-eval HV | env steps | "
+          "env steps/s | collect s | update s |\n" + "|---" * 10 + "|")
+    for (mode, seed), r in runs.items():
+        print(f"| {mode} | {seed} | {r['hypervolume']:.4g} | {r['spacing']:.3g} | {r['random_hypervolume']:.4g} | "
+              f"{r['quick_eval_hypervolume']:.3g} | {r['env_steps']:.4g} | {r['env_steps_per_s']:.3g} | "
+              f"{r['collect_s']:.4f} | {r['update_s']:.4f} |")
+    summary = {}
+    print("\n| mode | seeds | hypervolume mean | std | env steps/s mean | HV change vs "
+          f"{baseline} (mean +- s.e.) | seeds up |\n" + "|---" * 7 + "|")
+    for mode in modes:
+        hv = [r["hypervolume"] for (m, _), r in runs.items() if m == mode]
+        rate = statistics.mean(r["env_steps_per_s"] for (m, _), r in runs.items() if m == mode)
+        pair = paired(runs, mode, baseline) if mode != baseline else None
+        summary[mode] = {"hypervolume_mean": statistics.mean(hv),
+                         "hypervolume_std": statistics.stdev(hv) if len(hv) > 1 else float("nan"),
+                         "env_steps_per_s_mean": rate, "paired": pair}
+        change = (f"{pair['mean_change']:+.1%} +- {pair['standard_error']:.1%} | {pair['seeds_up']} of "
+                  f"{len(pair['seeds'])}") if pair else "| "
+        print(f"| {mode} | {len(hv)} | {summary[mode]['hypervolume_mean']:.4g} | "
+              f"{summary[mode]['hypervolume_std']:.3g} | {rate:.3g} | {change} |")
+    if args.json:
+        args.json.write_text(json.dumps({"baseline": baseline, "modes": summary,
+                                         "runs": [{"mode": m, "seed": s, **r} for (m, s), r in runs.items()]},
+                                        indent=1))
+
+
+if __name__ == "__main__":
+    main()
