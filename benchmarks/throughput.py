@@ -7,12 +7,14 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--precision fp32,tf32]
+                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
-`--precision fp32,tf32` times the training stages with both matmul precisions in one process
-(TF32 rows are keyed `..._tf32`), so the ratio is between runs on the same card.
+`--variants` times the training stages in several configurations in one process, so their ratios
+are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
+captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only). Keys of
+a variant other than fp32 end in `_tf32` or `_graphs`.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
 Steps are control steps of every world (a walker control step is two physics steps).
@@ -95,10 +97,15 @@ def memory_gib(device: torch.device) -> float:
     return (torch.cuda.max_memory_allocated(device) + wp.get_mempool_used_mem_high(f"cuda:{device.index or 0}")) / 2**30
 
 
+VARIANTS = {"fp32": {}, "tf32": {"tf32": True},
+            "graphs": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}}
+"""The training configurations `--variants` picks from: config overrides of the preset."""
+
+
 def measure_training(robot: str, worlds: int, device: torch.device, repeats: int, preset: str,
-                     precision: str = "fp32") -> dict:
-    """(c) rollout and (d) full-iteration env steps/s for both architectures; keys get a
-    `_tf32` suffix for `precision="tf32"`."""
+                     variant: str = "fp32") -> dict:
+    """(c) rollout and (d) full-iteration env steps/s for both architectures; keys get the
+    suffix `_VARIANT` for a variant other than fp32."""
     import tempfile
 
     from mocha_torch.runner.config import resolve
@@ -110,7 +117,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
         per_context = probe.designs * probe.tradeoffs
         trials = max(1, worlds // per_context)
         cfg = resolve(robot, preset, {}, {"device": str(device), "arch": arch, "trials": trials, "progress": False,
-                                          "eval_every": 0, "tf32": precision == "tf32"}, device.type == "cuda")
+                                          "eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
         if device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
         with tempfile.TemporaryDirectory() as run_dir:
@@ -126,7 +133,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
                 times_c.append(time.perf_counter() - start)
                 out = trainer.train_iteration()
                 times_d.append(out["collect_s"] + out["learn_s"])
-            n, tag = cfg.steps_per_iteration, "" if precision == "fp32" else f"_{precision}"
+            n, tag = cfg.steps_per_iteration, "" if variant == "fp32" else f"_{variant}"
             row[f"{arch}_worlds"] = cfg.num_worlds
             if arch == "mdh":
                 row[f"rollout_steps_per_s{tag}"] = n / statistics.median(times_c)
@@ -134,7 +141,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
             row[f"train_{arch}_collect_s{tag}"], row[f"train_{arch}_learn_s{tag}"] = out["collect_s"], out["learn_s"]
             row[f"train_{arch}_memory_gib{tag}"] = memory_gib(device)
             row[f"{arch}_params"] = sum(trainer.param_counts.values())
-            print(f"{robot} {cfg.num_worlds} worlds {arch} {precision}: rollout {n / statistics.median(times_c):.3e} "
+            print(f"{robot} {cfg.num_worlds} worlds {arch} {variant}: rollout {n / statistics.median(times_c):.3e} "
                   f"steps/s, training {row[f'train_{arch}_steps_per_s{tag}']:.3e} steps/s (collect "
                   f"{out['collect_s']:.3f} s, learn {out['learn_s']:.3f} s per iteration), memory "
                   f"{row[f'train_{arch}_memory_gib{tag}']:.1f} GiB", flush=True)
@@ -159,8 +166,8 @@ def main() -> None:
     parser.add_argument("--njmax", type=int, help="constraint rows per world (default: the worst case)")
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d)")
     parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
-    parser.add_argument("--precision", default="fp32", help="comma-separated matmul precisions of the training "
-                        "stages: fp32, tf32 (GPU only)")
+    parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
+                        "tf32, graphs (see above; tf32 and graphs on a GPU)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     device = torch.device(args.device)
@@ -170,9 +177,11 @@ def main() -> None:
     robots = ["cheetah", "walker"] if args.robot == "all" else [args.robot]
     sim = SimConfig(nconmax=args.nconmax, njmax=args.njmax, check_inputs=False)
     stages = set(args.stages.split(","))
-    precisions = args.precision.split(",")
-    if set(precisions) - {"fp32", "tf32"}:
-        parser.error(f"--precision takes fp32 and/or tf32, got {args.precision!r}")
+    variants = args.variants.split(",")
+    if set(variants) - set(VARIANTS):
+        parser.error(f"--variants takes {', '.join(VARIANTS)}, got {args.variants!r}")
+    if "graphs" in variants and not gpu:
+        parser.error("--variants graphs needs a GPU (CUDA graphs); leave it out on the CPU")
     preset = args.preset or ("gpu" if gpu else "cpu")
     rows = []
     for r in robots:
@@ -181,8 +190,8 @@ def main() -> None:
             if "env" in stages:
                 row |= measure(r, n, device, steps, args.repeats, min(args.designs, n), sim)
             if "train" in stages:
-                for precision in precisions:
-                    row |= measure_training(r, n, device, args.repeats, preset, precision)
+                for variant in variants:
+                    row |= measure_training(r, n, device, args.repeats, preset, variant)
             rows.append(row)
     result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "rows": rows}
     if args.json:
@@ -192,8 +201,9 @@ def main() -> None:
     columns = [("(a) physics/s", "physics_steps_per_s"), ("(b) env/s", "env_steps_per_s"),
                ("(c) rollout/s", "rollout_steps_per_s"), ("(d) MDH/s", "train_mdh_steps_per_s"),
                ("(d) MDMLP/s", "train_mlp_steps_per_s")]
-    if "tf32" in precisions:
-        columns += [("(d) MDH tf32", "train_mdh_steps_per_s_tf32"), ("(d) MLP tf32", "train_mlp_steps_per_s_tf32")]
+    for variant in (v for v in variants if v != "fp32"):
+        columns += [(f"(d) MDH {variant}", f"train_mdh_steps_per_s_{variant}"),
+                    (f"(d) MLP {variant}", f"train_mlp_steps_per_s_{variant}")]
     print(f"{'robot':8} {'worlds':>7} " + " ".join(f"{c:>13}" for c, _ in columns)
           + f" {'b/a':>5} {'c/a':>5} {'d/a':>5} {'MDH/MLP':>7} {'mem MDH':>8}")
     for r in rows:

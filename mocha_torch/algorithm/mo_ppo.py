@@ -51,8 +51,9 @@ class PPOConfig:
     cuda_graph: bool = False
     """Opt-in: replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA
     graph, to remove the per-kernel launch cost from the update: 1.68x faster updates with TF32
-    on an H100, 1.12x in fp32 (docs/performance.md). GPU only. Off by default until a training
-    run shows it learns as well as the eager update."""
+    on an H100, 1.12x in fp32 (docs/performance.md). GPU only. With the captured rollout it
+    learned as well as the eager path on four cheetah MDH seeds; off by default until the walker
+    and the MDMLP have trained with it on a GPU."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:

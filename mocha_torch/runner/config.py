@@ -71,8 +71,9 @@ class TrainConfig:
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
-    (1.23x cheetah, 1.05x walker on an H100). GPU only; off until more seeds pass the learning
-    check (docs/performance.md)."""
+    (1.23x cheetah, 1.05x walker on an H100). GPU only. With the captured update it learned as
+    well as the eager path on four cheetah MDH seeds (docs/performance.md); off by default until
+    the walker and the MDMLP have trained with it on a GPU."""
     progress: bool = True
     """Show a progress bar."""
 
