@@ -125,7 +125,7 @@ def cmd_export_design(args: argparse.Namespace) -> None:
         print(f"wrote {args.output}")
 
 
-def _options(parser, cls) -> None:
+def add_search_options(parser, cls) -> None:
     """Command-line options for the fields of a search config dataclass."""
     import dataclasses
 
@@ -142,7 +142,8 @@ def _options(parser, cls) -> None:
                                 help=f"{docs.get(f.name, '')} (default {f.default})")
 
 
-def _search_config(args, cls):
+def search_config(args, cls):
+    """The search config dataclass `cls` from options `add_search_options` made; counts must be positive."""
     import dataclasses
 
     values = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls)}
@@ -162,7 +163,7 @@ def cmd_pareto(args) -> None:
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     # Files are rewritten after every seed but the last, so a search stopped later keeps them.
-    result = design_front(run, _search_config(args, ParetoConfig), on_seed=lambda partial: write_pareto(
+    result = design_front(run, search_config(args, ParetoConfig), on_seed=lambda partial: write_pareto(
         run, partial, tensorboard=False))
     out = write_pareto(run, result)
     s = result["summary"]
@@ -178,7 +179,7 @@ def cmd_generalist(args) -> None:
 
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
-    result = generalist(run, _search_config(args, GeneralistConfig))
+    result = generalist(run, search_config(args, GeneralistConfig))
     out = write_generalist(run, result)
     hv = ", ".join(f"{k} {v:.4g}" for k, v in result["front_hypervolumes"].items())
     print(f"fixed-design front hypervolumes: {hv}; TuRBO took {result['search_s']:.0f} s; files in {out}")
@@ -317,11 +318,11 @@ def build_parser() -> argparse.ArgumentParser:
     pareto = sub.add_parser("pareto", help="Design Pareto front of a trained run (NSGA-III), against random search")
     pareto.add_argument("run_dir")
     pareto.add_argument("--device", help=device_help)
-    _options(pareto, ParetoConfig)
+    add_search_options(pareto, ParetoConfig)
     general = sub.add_parser("generalist", help="the generalist design (TuRBO) and the per-objective specialists")
     general.add_argument("run_dir")
     general.add_argument("--device", help=device_help)
-    _options(general, GeneralistConfig)
+    add_search_options(general, GeneralistConfig)
     evaluate = sub.add_parser("evaluate", help="vector return of one design and trade-off, with its standard error")
     evaluate.add_argument("run_dir")
     evaluate.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim")

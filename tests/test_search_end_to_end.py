@@ -3,6 +3,9 @@ produce every file a designer uses."""
 
 import csv
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import mujoco
 import pytest
@@ -17,7 +20,7 @@ def run_dir(tmp_path_factory):
     path = tmp_path_factory.mktemp("e2e") / "run"
     cfg = build_config({
         "robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8,
-        "steps": 2 * 2 * 4 * 2 * 8, "eval_every": 0, "progress": False, "ppo.minibatches": 2,
+        "steps": 2 * 2 * 4 * 2 * 8, "eval_every": 0, "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2,
         "network.encoder_hidden": (16, 16), "network.embedding_dim": 8, "network.base_hidden": (16, 16),
     })
     Trainer(cfg, path).run()
@@ -83,3 +86,23 @@ def test_search_metrics_reach_tensorboard(run_dir):
     events = EventAccumulator(str(run_dir / "tensorboard"))
     events.Reload()
     assert "search/generalist_hypervolume" in events.Tags()["scalars"]
+
+
+def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_path):
+    script = Path(__file__).resolve().parent.parent / "benchmarks/front_over_training.py"
+    command = [sys.executable, str(script), f"tiny={run_dir}", "-o", str(tmp_path / "curves.png"), "--pop-size", "8",
+               "--generations", "1", "--trials", "1", "--eval-points", "10", "--steps", "10"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    saved = json.loads((run_dir / "front_over_training.json").read_text())
+    # two iterations, each kept; the final checkpoint.pt is iteration 2 again and is not searched twice
+    assert [r["iteration"] for r in saved["rows"]] == [1, 2] and [r["env_steps"] for r in saved["rows"]] == [128, 256]
+    assert all(r["hypervolume"] > 0 for r in saved["rows"]) and (tmp_path / "curves.png").stat().st_size > 1000
+    history = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
+    assert saved["rows"][1]["wall_s"] == [r for r in history if r["iteration"] == 2][0]["charts/wall_s"]
+    again = subprocess.run(command, capture_output=True, text=True)  # same search: nothing searched again
+    assert again.returncode == 0 and "env steps, hypervolume" not in again.stdout
+    assert json.loads((run_dir / "front_over_training.json").read_text()) == saved
+    untrained = subprocess.run([sys.executable, str(script), f"x={tmp_path}", "-o", str(tmp_path / "c.png")],
+                               capture_output=True, text=True)
+    assert untrained.returncode != 0 and "--keep-checkpoints N" in untrained.stderr

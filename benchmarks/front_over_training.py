@@ -1,0 +1,86 @@
+"""The Design Pareto front's hypervolume and spacing over training, from the checkpoints a run kept.
+
+  python benchmarks/front_over_training.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] -o curves.png
+      [--pop-size 128 --generations 30 --trials 4 --eval-points 100 --seeds 0] [--device cuda]
+
+Train with `--keep-checkpoints N`: every N iterations a `checkpoint_ITERATION.pt` stays beside
+the final `checkpoint.pt`. For each of them this runs the search of `mocha-torch pareto`
+(NSGA-III, then the Design Pareto set re-evaluated; the options are pareto's, at its defaults
+unless given), and records the env steps, the training wall-clock at that checkpoint (from
+history.jsonl), the front's hypervolume and spacing, and the random search's hypervolume. They
+go to `RUN_DIR/front_over_training.json` after every checkpoint; a checkpoint already there
+with the same search options is not searched again, so a stopped command can be rerun. The
+figure: hypervolume and spacing against env steps and against wall-clock, one line per run
+(the quick evaluation's version of it is `compare_runs.py`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from mocha_torch.cli import add_search_options, search_config
+from mocha_torch.plots import plot_front_curves, read_history
+from mocha_torch.runner.run import load_run
+from mocha_torch.search.design_front import ParetoConfig, design_front
+
+RESULT_FILE = "front_over_training.json"
+
+
+def run_arg(text: str) -> tuple[str, Path]:
+    label, sep, where = text.partition("=")
+    if not sep or not label or not where:
+        raise argparse.ArgumentTypeError(f"expected LABEL=RUN_DIR, got {text!r}")
+    path = Path(where)
+    if not (path / "history.jsonl").is_file() or not checkpoints(path):
+        raise argparse.ArgumentTypeError(f"{path} holds no trained run (history.jsonl and checkpoints): train it "
+                                         f"with `mocha-torch train ... --keep-checkpoints N` first")
+    return label, path
+
+
+def checkpoints(run_dir: Path) -> list[Path]:
+    """The kept checkpoints in training order, then the final one."""
+    return sorted(run_dir.glob("checkpoint_*.pt")) + [p for p in [run_dir / "checkpoint.pt"] if p.is_file()]
+
+
+def series(run_dir: Path, cfg: ParetoConfig, device: str | None) -> list[dict]:
+    """One row per distinct checkpoint (the final one is skipped where a kept one has its iteration)."""
+    file = run_dir / RESULT_FILE
+    saved = json.loads(file.read_text()) if file.is_file() else {}
+    options = json.loads(json.dumps(dataclasses.asdict(cfg)))  # as saved: tuples become lists
+    rows = {r["iteration"]: r for r in saved.get("rows", [])} if saved.get("search") == options else {}
+    wall = {r["iteration"]: r["charts/wall_s"] for r in read_history(run_dir / "history.jsonl")[0]}
+    for checkpoint in checkpoints(run_dir):
+        run = load_run(checkpoint, device=device)
+        if run.iteration in rows:
+            continue
+        summary = design_front(run, cfg, progress=lambda message: None)["summary"]
+        rows[run.iteration] = {"checkpoint": checkpoint.name, "iteration": run.iteration, "env_steps": run.env_steps,
+                               "wall_s": wall[run.iteration], "hypervolume": summary["nsga3"]["hypervolume"]["mean"],
+                               "spacing": summary["nsga3"]["spacing"]["mean"],
+                               "random_hypervolume": summary["random"]["hypervolume"]["mean"]}
+        print(f"{run_dir} {checkpoint.name}: {run.env_steps:.4g} env steps, hypervolume "
+              f"{rows[run.iteration]['hypervolume']:.4g}, spacing {rows[run.iteration]['spacing']:.4g}", flush=True)
+        file.write_text(json.dumps({"search": options, "rows": sorted(rows.values(), key=lambda r: r["iteration"])},
+                                   indent=1))
+    return sorted(rows.values(), key=lambda r: r["iteration"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=run_arg, metavar="LABEL=RUN_DIR")
+    parser.add_argument("-o", "--output", required=True, type=Path, help="the figure (.png)")
+    parser.add_argument("--device", help="torch device for the rollouts (default: the run's, or cpu without a GPU)")
+    add_search_options(parser, ParetoConfig)
+    args = parser.parse_args()
+    cfg = search_config(args, ParetoConfig)
+    rows = {label: series(path, cfg, args.device) for label, path in args.runs}
+    print(f"wrote {plot_front_curves(rows, args.output, 'Design Pareto front')}")
+    for label, points in rows.items():
+        print(f"{label}: " + ", ".join(f"{r['env_steps']:.3g} steps {r['hypervolume']:.4g}" for r in points))
+
+
+if __name__ == "__main__":
+    main()
