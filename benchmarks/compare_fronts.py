@@ -21,26 +21,21 @@ import numpy as np
 
 from mocha_torch.plots import median_over_iterations, plot_front, read_history, read_jsonl
 from mocha_torch.runner.logger import SYSTEM_FILE
+from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
 
 
 def run_dir(text: str) -> tuple[str, Path]:
-    label, sep, where = text.partition("=")
-    if not sep or not label or not where:
-        raise argparse.ArgumentTypeError(f"expected LABEL=RUN_DIR, got {text!r}")
-    path = Path(where)
-    for needed in ("history.jsonl", "pareto/front.json", "pareto/summary.json"):
-        if not (path / needed).is_file():
-            raise argparse.ArgumentTypeError(f"{path / needed} does not exist: train and run `mocha-torch pareto` first")
-    return label, path
+    return labelled_run(text, ("history.jsonl", "pareto/front.json", "pareto/summary.json"),
+                        "train and run `mocha-torch pareto` first")
 
 
 def table_cells(label: str, path: Path, card: str) -> list[str]:
     summary = json.loads((path / "pareto/summary.json").read_text())
     train, _ = read_history(path / "history.jsonl")
     rate = median_over_iterations(train)
-    nsga3, random = summary["nsga3"], summary["random"]
-    cells = [label, summary["robot"], f"{nsga3['hypervolume']['mean']:.4g}", f"{nsga3['spacing']['mean']:.4g}",
-             f"{random['hypervolume']['mean']:.4g}", f"{train[-1]['env_steps']:.4g}",
+    front = front_figures(summary)
+    cells = [label, summary["robot"], f"{front['hypervolume']:.4g}", f"{front['spacing']:.4g}",
+             f"{front['random_hypervolume']:.4g}", f"{train[-1]['env_steps']:.4g}",
              f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", trained_on(path) or card]
     if summary.get("leg_symmetry"):
         cells.append(f"{summary['leg_symmetry']['share_within_10_percent']:.2f}")

@@ -25,18 +25,16 @@ from mocha_torch.cli import add_search_options, search_config
 from mocha_torch.plots import plot_front_curves, read_history
 from mocha_torch.runner.run import load_run
 from mocha_torch.search.design_front import ParetoConfig, design_front
+from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
 
 RESULT_FILE = "front_over_training.json"
 
 
 def run_arg(text: str) -> tuple[str, Path]:
-    label, sep, where = text.partition("=")
-    if not sep or not label or not where:
-        raise argparse.ArgumentTypeError(f"expected LABEL=RUN_DIR, got {text!r}")
-    path = Path(where)
-    if not (path / "history.jsonl").is_file() or not checkpoints(path):
-        raise argparse.ArgumentTypeError(f"{path} holds no trained run (history.jsonl and checkpoints): train it "
-                                         f"with `mocha-torch train ... --keep-checkpoints N` first")
+    fix = "train it with `mocha-torch train ... --keep-checkpoints N` first"
+    label, path = labelled_run(text, ("history.jsonl",), fix)
+    if not checkpoints(path):
+        raise argparse.ArgumentTypeError(f"{path} holds no checkpoint: {fix}")
     return label, path
 
 
@@ -58,9 +56,7 @@ def series(run_dir: Path, cfg: ParetoConfig, device: str | None) -> list[dict]:
             continue
         summary = design_front(run, cfg, progress=lambda message: None)["summary"]
         rows[run.iteration] = {"checkpoint": checkpoint.name, "iteration": run.iteration, "env_steps": run.env_steps,
-                               "wall_s": wall[run.iteration], "hypervolume": summary["nsga3"]["hypervolume"]["mean"],
-                               "spacing": summary["nsga3"]["spacing"]["mean"],
-                               "random_hypervolume": summary["random"]["hypervolume"]["mean"]}
+                               "wall_s": wall[run.iteration], **front_figures(summary)}
         print(f"{run_dir} {checkpoint.name}: {run.env_steps:.4g} env steps, hypervolume "
               f"{rows[run.iteration]['hypervolume']:.4g}, spacing {rows[run.iteration]['spacing']:.4g}", flush=True)
         file.write_text(json.dumps({"search": options, "rows": sorted(rows.values(), key=lambda r: r["iteration"])},

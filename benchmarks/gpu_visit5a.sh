@@ -36,15 +36,14 @@ for seed in ${SEEDS:-0}; do
   done
 done
 python - <<PY
-import os, statistics
-from mocha_torch.plots import read_history
+import os
+from mocha_torch.plots import median_over_iterations, read_history
 for run in "$RUNS".split():
     train, evals = read_history("$E/%s.jsonl" % run)
-    rows = train[2:]  # the first iterations compile and capture
-    med = lambda k: statistics.median(r[k] for r in rows)
+    med = lambda k: median_over_iterations(train, k)
     print(f"{run}: {len(train)} iterations, median {med('charts/env_steps_per_s'):.3e} env steps/s, "
           f"collect {med('charts/collect_s'):.4f} s, update {med('charts/learn_s'):.4f} s, "
-          f"last value loss {rows[-1]['losses/value_loss']:.1f}")
+          f"last value loss {train[-1]['losses/value_loss']:.1f}")
     print("  quick-evaluation hypervolumes:", " ".join(f"{r['eval/hypervolume']:.3g}" for r in evals))
     if os.path.exists("$E/pareto_%s.json" % run):
         print("  pareto:", open("$E/pareto_%s.log" % run).read().strip().splitlines()[-1])

@@ -22,26 +22,23 @@ import statistics
 from pathlib import Path
 
 from mocha_torch.plots import median_over_iterations, read_history
+from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
 
 
 def run_arg(text: str) -> tuple[str, int, Path]:
-    key, sep, where = text.partition("=")
+    form = "MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0)"
+    key, path = labelled_run(text, ("history.jsonl", "pareto/summary.json"), "train, then run `mocha-torch pareto` "
+                             "first", form)
     mode, colon, seed = key.partition(":")
-    if not sep or not colon or not mode or not seed.isdigit() or not where:
-        raise argparse.ArgumentTypeError(f"expected MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0), got {text!r}")
-    path = Path(where)
-    for needed in ("history.jsonl", "pareto/summary.json"):
-        if not (path / needed).is_file():
-            raise argparse.ArgumentTypeError(f"{path / needed} does not exist: train, then run "
-                                             f"`mocha-torch pareto` first")
+    if not colon or not mode or not seed.isdigit():
+        raise argparse.ArgumentTypeError(f"expected {form}, got {text!r}")
     return mode, int(seed), path
 
 
 def measure(path: Path) -> dict:
     summary = json.loads((path / "pareto/summary.json").read_text())
     train, evals = read_history(path / "history.jsonl")
-    return {"hypervolume": summary["nsga3"]["hypervolume"]["mean"], "spacing": summary["nsga3"]["spacing"]["mean"],
-            "random_hypervolume": summary["random"]["hypervolume"]["mean"], "env_steps": train[-1]["env_steps"],
+    return {**front_figures(summary), "env_steps": train[-1]["env_steps"],
             "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
             "env_steps_per_s": median_over_iterations(train),
             "collect_s": median_over_iterations(train, "charts/collect_s"),

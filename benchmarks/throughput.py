@@ -31,6 +31,7 @@ import torch
 
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
+from mocha_torch.runner.config import resolve
 from mocha_torch.system import device_name, versions
 
 
@@ -108,7 +109,6 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
     suffix `_VARIANT` for a variant other than fp32."""
     import tempfile
 
-    from mocha_torch.runner.config import resolve
     from mocha_torch.runner.trainer import Trainer
 
     row = {}
@@ -180,9 +180,12 @@ def main() -> None:
     variants = args.variants.split(",")
     if set(variants) - set(VARIANTS):
         parser.error(f"--variants takes {', '.join(VARIANTS)}, got {args.variants!r}")
-    if "graphs" in variants and not gpu:
-        parser.error("--variants graphs needs a GPU (CUDA graphs); leave it out on the CPU")
     preset = args.preset or ("gpu" if gpu else "cpu")
+    for variant in variants:  # refused by the config's own checks (graphs on the CPU) before anything runs
+        try:
+            resolve(robots[0], preset, {}, {"device": str(device), **VARIANTS[variant]}, gpu)
+        except ValueError as e:
+            parser.error(f"--variants {variant}: {e}")
     rows = []
     for r in robots:
         for n in worlds:

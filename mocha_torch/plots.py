@@ -98,13 +98,13 @@ def plot_front_curves(series: dict[str, list[dict]], path: Path, what: str) -> P
     wall-clock, one line per run; each row has `env_steps`, `wall_s`, `hypervolume`, `spacing`."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(11, 7))
-    for label, rows in series.items():
-        for row, metric in enumerate(("hypervolume", "spacing")):
-            for col, x in enumerate(("env_steps", "wall_s")):
-                axes[row, col].plot([r[x] for r in rows], [r[metric] for r in rows], marker="o", label=label)
-    for row, metric in enumerate(("hypervolume", "spacing")):
-        for col, x in enumerate(("env steps", "training wall-clock (s)")):
-            axes[row, col].set(title=f"{what}: {metric}", xlabel=x)
+    for label, points in series.items():
+        for i, metric in enumerate(("hypervolume", "spacing")):
+            for j, x in enumerate(("env_steps", "wall_s")):
+                axes[i, j].plot([p[x] for p in points], [p[metric] for p in points], marker="o", label=label)
+    for i, metric in enumerate(("hypervolume", "spacing")):
+        for j, x in enumerate(("env steps", "training wall-clock (s)")):
+            axes[i, j].set(title=f"{what}: {metric}", xlabel=x)
     axes[0, 0].legend()
     fig.tight_layout(), fig.savefig(path), plt.close(fig)
     return Path(path)
