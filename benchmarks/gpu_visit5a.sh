@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # GPU visit 5, part 1 (issue 5): the captured PPO update against the eager one (same weights
 # after one update? time per update, fp32 and TF32), the captured rollout against the eager
-# one (same steps? time per rollout), then end to end: cheetah MDH trainings of the same length
-# with TF32, eager, with the captured update, and with both graphs (E2E_MODES), one per seed of
-# SEEDS; PARETO=1 also searches each run's Design Pareto front (the default search, search seed
-# 0), for benchmarks/learning_check.py. Their files come back in e2e.tar.gz. PARTS:
-# check, collect, profile (profile_iteration.py of the captured iteration), e2e; ROBOTS: the
-# robots of the rollout check.
+# one (same steps? time per rollout), then end to end: cheetah (or E2E_ROBOT) MDH trainings of
+# the same length with TF32, eager, with the captured update, and with both graphs (E2E_MODES),
+# one per seed of SEEDS; PARETO=1 also searches each run's Design Pareto front (the default
+# search, search seed 0), for benchmarks/learning_check.py. Their files come back in
+# e2e.tar.gz. PARTS: check, collect, profile (profile_iteration.py of the captured iteration),
+# e2e; ROBOTS: the robots of the rollout check.
 . "$(dirname "$0")/gpu_lib.sh"
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt
 case " ${PARTS:-check collect e2e} " in *" check "*)
@@ -24,7 +24,7 @@ RUNS=""; E=/tmp/e2e_out; mkdir -p $E  # packed into one archive: a command bring
 for seed in ${SEEDS:-0}; do
   for mode in ${E2E_MODES:-eager update both}; do
     run=e2e_${mode}_s$seed; RUNS="$RUNS $run"
-    timeout -s TERM ${TRAIN_S:-120} python -m mocha_torch train cheetah --run-dir /tmp/$run --steps ${E2E_STEPS:-5e7} \
+    timeout -s TERM ${TRAIN_S:-120} python -m mocha_torch train ${E2E_ROBOT:-cheetah} --run-dir /tmp/$run --steps ${E2E_STEPS:-5e7} \
       --seed $seed --tf32 true ${FLAGS[$mode]} --progress false --eval-every 10 --checkpoint-every 1000 2>&1 | quiet \
       > $E/$run.log
     cp /tmp/$run/history.jsonl $E/$run.jsonl; cp /tmp/$run/system.jsonl $E/$run.system.jsonl

@@ -14,7 +14,8 @@ number of trials per context C chosen to give the world count: worlds = M * K * 
 `--variants` times the training stages in several configurations in one process, so their ratios
 are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
 captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only). Keys of
-a variant other than fp32 end in `_tf32` or `_graphs`.
+a variant other than fp32 end in `_tf32` or `_graphs`. The table's ratios c/a, d/a and MDH/MDMLP
+are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
 Steps are control steps of every world (a walker control step is two physics steps).
@@ -207,15 +208,17 @@ def main() -> None:
     for variant in (v for v in variants if v != "fp32"):
         columns += [(f"(d) MDH {variant}", f"train_mdh_steps_per_s_{variant}"),
                     (f"(d) MLP {variant}", f"train_mlp_steps_per_s_{variant}")]
+    tag = "" if variants[-1] == "fp32" else f"_{variants[-1]}"  # the ratios are the last variant's
+    print(f"ratios c/a, d/a, MDH/MLP and memory: {variants[-1]}")
     print(f"{'robot':8} {'worlds':>7} " + " ".join(f"{c:>13}" for c, _ in columns)
           + f" {'b/a':>5} {'c/a':>5} {'d/a':>5} {'MDH/MLP':>7} {'mem MDH':>8}")
     for r in rows:
         get = lambda k: r.get(k, float("nan"))  # noqa: E731
-        a = get("physics_steps_per_s")
+        a, mdh = get("physics_steps_per_s"), get(f"train_mdh_steps_per_s{tag}")
         print(f"{r['robot']:8} {r['worlds']:7d} " + " ".join(f"{get(k):13.3e}" for _, k in columns)
-              + f" {get('env_steps_per_s') / a:5.2f} {get('rollout_steps_per_s') / a:5.2f}"
-              f" {get('train_mdh_steps_per_s') / a:5.2f} {get('train_mdh_steps_per_s') / get('train_mlp_steps_per_s'):7.2f}"
-              f" {get('train_mdh_memory_gib'):8.2f}")
+              + f" {get('env_steps_per_s') / a:5.2f} {get(f'rollout_steps_per_s{tag}') / a:5.2f}"
+              f" {mdh / a:5.2f} {mdh / get(f'train_mlp_steps_per_s{tag}'):7.2f}"
+              f" {get(f'train_mdh_memory_gib{tag}'):8.2f}")
 
 
 if __name__ == "__main__":

@@ -52,8 +52,8 @@ class PPOConfig:
     """Opt-in: replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA
     graph, to remove the per-kernel launch cost from the update: 1.68x faster updates with TF32
     on an H100, 1.12x in fp32 (docs/performance.md). GPU only. With the captured rollout it
-    learned as well as the eager path on four cheetah MDH seeds; off by default until the walker
-    and the MDMLP have trained with it on a GPU."""
+    learned as well as the eager path on four cheetah MDH seeds and one walker MDH pair; off by
+    default until the MDMLP and more walker seeds have trained with it on a GPU."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:

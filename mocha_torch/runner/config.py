@@ -72,8 +72,9 @@ class TrainConfig:
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
     (1.23x cheetah, 1.05x walker on an H100). GPU only. With the captured update it learned as
-    well as the eager path on four cheetah MDH seeds (docs/performance.md); off by default until
-    the walker and the MDMLP have trained with it on a GPU."""
+    well as the eager path on four cheetah MDH seeds and one walker MDH pair
+    (docs/performance.md); off by default until the MDMLP and more walker seeds have trained
+    with it on a GPU."""
     progress: bool = True
     """Show a progress bar."""
 
