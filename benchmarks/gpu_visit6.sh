@@ -7,8 +7,8 @@
 #   PARTS=search: benchmarks/front_over_training.py on each run, the runs side by side, with
 #     SEARCH_ARGS (default: pareto's defaults) and SEARCH_S seconds; rerun it to go on where a
 #     timeout stopped it (finished checkpoints are cached). Side by side is no faster in total
-#     than one after the other (on an H100, 10 searches in 462 s, each at half its lone speed),
-#     but one command then finishes every run. Then the figure of all runs, and one archive per
+#     than one after the other (on an H100, 10 searches in 475 s, each at about half its lone
+#     speed), but one command then finishes every run. Then the figure of all runs, and one archive per
 #     run: history, config, front_over_training.json and figure, logs, no checkpoints.
 # The seventh session ran PARTS=train (392 s with the stack's install, H100) and then
 # PARTS=search SEARCH_S=520 (493 s) for the cheetah, KEEP=12: 5 checkpoints per run.
