@@ -11,7 +11,9 @@ history.jsonl), the front's hypervolume and spacing, and the random search's hyp
 go to `RUN_DIR/front_over_training.json` after every checkpoint; a checkpoint already there
 with the same search options is not searched again, so a stopped command can be rerun. The
 figure: hypervolume and spacing against env steps and against wall-clock, one line per run
-(the quick evaluation's version of it is `compare_runs.py`).
+(the quick evaluation's version of it is `compare_runs.py`). A RUN_DIR without checkpoints but
+with its `front_over_training.json` (as the GPU runs in docs/results/ come back) is drawn from
+that file, with the options it was searched with.
 """
 
 from __future__ import annotations
@@ -33,8 +35,8 @@ RESULT_FILE = "front_over_training.json"
 def run_arg(text: str) -> tuple[str, Path]:
     fix = "train it with `mocha-torch train ... --keep-checkpoints N` first"
     label, path = labelled_run(text, ("history.jsonl",), fix)
-    if not checkpoints(path):
-        raise argparse.ArgumentTypeError(f"{path} holds no checkpoint: {fix}")
+    if not checkpoints(path) and not (path / RESULT_FILE).is_file():
+        raise argparse.ArgumentTypeError(f"{path} holds no checkpoint and no {RESULT_FILE}: {fix}")
     return label, path
 
 
@@ -49,6 +51,9 @@ def series(run_dir: Path, cfg: ParetoConfig, device: str | None) -> list[dict]:
     saved = json.loads(file.read_text()) if file.is_file() else {}
     options = json.loads(json.dumps(dataclasses.asdict(cfg)))  # as saved: tuples become lists
     rows = {r["iteration"]: r for r in saved.get("rows", [])} if saved.get("search") == options else {}
+    if not checkpoints(run_dir) and not rows:
+        raise ValueError(f"{file} holds another search ({saved.get('search')}) and {run_dir} no checkpoint to "
+                         "search again: pass the options that file was made with")
     wall = {r["iteration"]: r["charts/wall_s"] for r in read_history(run_dir / "history.jsonl")[0]}
     for checkpoint in checkpoints(run_dir):
         run = load_run(checkpoint, device=device)
@@ -72,7 +77,10 @@ def main() -> None:
     add_search_options(parser, ParetoConfig)
     args = parser.parse_args()
     cfg = search_config(args, ParetoConfig)
-    rows = {label: series(path, cfg, args.device) for label, path in args.runs}
+    try:
+        rows = {label: series(path, cfg, args.device) for label, path in args.runs}
+    except ValueError as e:
+        parser.error(str(e))
     print(f"wrote {plot_front_curves(rows, args.output, 'Design Pareto front')}")
     for label, points in rows.items():
         print(f"{label}: " + ", ".join(f"{r['env_steps']:.3g} steps {r['hypervolume']:.4g}" for r in points))

@@ -3,6 +3,7 @@ produce every file a designer uses."""
 
 import csv
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -106,3 +107,12 @@ def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_pa
     untrained = subprocess.run([sys.executable, str(script), f"x={tmp_path}", "-o", str(tmp_path / "c.png")],
                                capture_output=True, text=True)
     assert untrained.returncode != 0 and "--keep-checkpoints N" in untrained.stderr
+    # without its checkpoints (as a GPU run comes back) the run is drawn from its saved rows
+    copy = tmp_path / "no_checkpoints"
+    shutil.copytree(run_dir, copy, ignore=shutil.ignore_patterns("checkpoint*.pt"))
+    drawn = subprocess.run([*command[:2], f"tiny={copy}", *command[3:]], capture_output=True, text=True)
+    assert drawn.returncode == 0, drawn.stderr
+    assert json.loads((copy / "front_over_training.json").read_text()) == saved
+    other = subprocess.run([*command[:2], f"tiny={copy}", *command[3:], "--pop-size", "9"], capture_output=True,
+                           text=True)
+    assert other.returncode != 0 and "holds another search" in other.stderr and "no checkpoint" in other.stderr
