@@ -104,10 +104,15 @@ VARIANTS = {"fp32": {}, "tf32": {"tf32": True},
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
+def suffix(variant: str) -> str:
+    """The end of a variant's result keys: none for fp32, `_VARIANT` otherwise."""
+    return "" if variant == "fp32" else f"_{variant}"
+
+
 def measure_training(robot: str, worlds: int, device: torch.device, repeats: int, preset: str,
                      variant: str = "fp32") -> dict:
-    """(c) rollout and (d) full-iteration env steps/s for both architectures; keys get the
-    suffix `_VARIANT` for a variant other than fp32."""
+    """(c) rollout and (d) full-iteration env steps/s for both architectures; keys end in
+    `suffix(variant)`."""
     import tempfile
 
     from mocha_torch.runner.trainer import Trainer
@@ -134,7 +139,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
                 times_c.append(time.perf_counter() - start)
                 out = trainer.train_iteration()
                 times_d.append(out["collect_s"] + out["learn_s"])
-            n, tag = cfg.steps_per_iteration, "" if variant == "fp32" else f"_{variant}"
+            n, tag = cfg.steps_per_iteration, suffix(variant)
             row[f"{arch}_worlds"] = cfg.num_worlds
             if arch == "mdh":
                 row[f"rollout_steps_per_s{tag}"] = n / statistics.median(times_c)
@@ -206,9 +211,9 @@ def main() -> None:
                ("(c) rollout/s", "rollout_steps_per_s"), ("(d) MDH/s", "train_mdh_steps_per_s"),
                ("(d) MDMLP/s", "train_mlp_steps_per_s")]
     for variant in (v for v in variants if v != "fp32"):
-        columns += [(f"(d) MDH {variant}", f"train_mdh_steps_per_s_{variant}"),
-                    (f"(d) MLP {variant}", f"train_mlp_steps_per_s_{variant}")]
-    tag = "" if variants[-1] == "fp32" else f"_{variants[-1]}"  # the ratios are the last variant's
+        columns += [(f"(d) MDH {variant}", f"train_mdh_steps_per_s{suffix(variant)}"),
+                    (f"(d) MLP {variant}", f"train_mlp_steps_per_s{suffix(variant)}")]
+    tag = suffix(variants[-1])  # the ratios are the last variant's
     print(f"ratios c/a, d/a, MDH/MLP and memory: {variants[-1]}")
     print(f"{'robot':8} {'worlds':>7} " + " ".join(f"{c:>13}" for c, _ in columns)
           + f" {'b/a':>5} {'c/a':>5} {'d/a':>5} {'MDH/MLP':>7} {'mem MDH':>8}")
