@@ -3,7 +3,7 @@
 # after one update? time per update, fp32 and TF32), the captured rollout against the eager
 # one (same steps? time per rollout), then end to end: cheetah (or E2E_ROBOT) MDH trainings of
 # the same length with TF32, eager, with the captured update, and with both graphs (E2E_MODES),
-# one per seed of SEEDS; PARETO=1 also searches each run's Design Pareto front (the default
+# one per seed of SEEDS (mode compiled: both graphs and ppo.compile); PARETO=1 also searches each run's Design Pareto front (the default
 # search, search seed 0), for benchmarks/learning_check.py. Their files come back in
 # e2e.tar.gz. PARTS: check, collect, profile (profile_iteration.py of the captured iteration),
 # e2e; ROBOTS: the robots of the rollout check.
@@ -19,7 +19,8 @@ case " ${PARTS:-check collect e2e} " in *" collect "*)
 case " ${PARTS:-check collect e2e} " in *" profile "*)
   timeout ${PROFILE_S:-200} python benchmarks/profile_iteration.py --tf32 --graphs 2>&1 | quiet | tee $OUT/profile_graphs.log ;; esac
 case " ${PARTS:-check collect e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
-declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="--ppo.cuda-graph true --collect-cuda-graph true")
+declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="--ppo.cuda-graph true --collect-cuda-graph true"
+                 [compiled]="--ppo.cuda-graph true --collect-cuda-graph true --ppo.compile true")
 RUNS=""; E=/tmp/e2e_out; mkdir -p $E  # packed into one archive: a command brings back at most 8 files
 for seed in ${SEEDS:-0}; do
   for mode in ${E2E_MODES:-eager update both}; do

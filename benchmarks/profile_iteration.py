@@ -1,12 +1,13 @@
 """Where a training iteration's time goes: torch.profiler over one collection and one update.
 
-  python benchmarks/profile_iteration.py [--robot cheetah] [--arch mdh] [--tf32] [--graphs] [--top 15] [--out DIR]
+  python benchmarks/profile_iteration.py [--robot cheetah] [--arch mdh] [--tf32] [--graphs] [--compile] [--top 15] [--out DIR]
 
 Uses the training configuration of `--preset` (gpu on a GPU). Prints, for the collection and
 for the PPO update separately, the wall time, the summed GPU kernel time (less than the wall
 time where the GPU waits on the host: launches, Python) and the kernels that take the most
 GPU time. `--graphs` profiles the captured rollout and update (both captured during the
-warm-up iterations) instead of the eager ones. `--out` also writes each phase's full table
+warm-up iterations) instead of the eager ones; `--compile` runs the update's loss through
+torch.compile (`ppo.compile`). `--out` also writes each phase's full table
 and a Chrome trace.
 """
 
@@ -53,20 +54,22 @@ def main() -> None:
     parser.add_argument("--tf32", action="store_true", help="TF32 matmuls")
     parser.add_argument("--graphs", action="store_true",
                         help="captured rollout and update (collect_cuda_graph, ppo.cuda_graph; GPU only)")
+    parser.add_argument("--compile", action="store_true", help="torch.compile the update's loss (ppo.compile)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
     args = parser.parse_args()
     device = torch.device(args.device)
     cfg = resolve(args.robot, args.preset, {}, {"device": str(device), "arch": args.arch, "progress": False,
                                                  "eval_every": 0, "tf32": args.tf32, "collect_cuda_graph": args.graphs,
-                                                 "ppo.cuda_graph": args.graphs}, device.type == "cuda")
+                                                 "ppo.cuda_graph": args.graphs, "ppo.compile": args.compile},
+                 device.type == "cuda")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as run_dir:
         trainer = Trainer(cfg, run_dir)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-        print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs}: {cfg.num_worlds} worlds, "
+        print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs} compile={args.compile}: {cfg.num_worlds} worlds, "
               f"{cfg.steps_per_iteration} steps per iteration, {cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)
         profiled(lambda: trainer.ppo.update(trainer.storage, trainer.contexts), device, "update", args.top, args.out)

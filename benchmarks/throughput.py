@@ -7,14 +7,15 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs]
+                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
 `--variants` times the training stages in several configurations in one process, so their ratios
 are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
-captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only). Keys of
-a variant other than fp32 end in `_tf32` or `_graphs`. The table's ratios c/a, d/a and MDH/MDMLP
+captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only) and
+`compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`). Keys of a
+variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
@@ -100,7 +101,8 @@ def memory_gib(device: torch.device) -> float:
 
 
 VARIANTS = {"fp32": {}, "tf32": {"tf32": True},
-            "graphs": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}}
+            "graphs": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True},
+            "compiled": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True, "ppo.compile": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
@@ -173,7 +175,7 @@ def main() -> None:
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d)")
     parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
-                        "tf32, graphs (see above; tf32 and graphs on a GPU)")
+                        "tf32, graphs, compiled (see above; graphs and compiled on a GPU)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     device = torch.device(args.device)

@@ -283,6 +283,34 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
 
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
+def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
+    """``ppo.compile`` (torch.compile of the minibatch loss, forward and backward) against the
+    plain path: the loss terms and the clipped gradient of one step on a fixed minibatch, then
+    the parameters after a whole update, within float tolerance."""
+    from torch._dynamo.utils import counters
+
+    contexts = make_contexts()
+    storage = rollout(make_algo(arch), contexts, seed=1)  # leaves both generators below untouched
+    plain, compiled = make_algo(arch), make_algo(arch, PPOConfig(compile=True))
+    batch = plain.prepare(storage, contexts)
+    mb = batch.select(torch.arange(G // PPOConfig().minibatches))  # the update's minibatch shape
+    noise = torch.randn(mb.u.shape, generator=torch.Generator().manual_seed(3))
+    graphs_before = counters["stats"]["unique_graphs"]
+    metrics = [algo.minibatch_step(mb, noise) for algo in (plain, compiled)]
+    assert counters["stats"]["unique_graphs"] > graphs_before  # the compiled path did compile
+    tol = dict(atol=1e-6, rtol=1e-5)
+    torch.testing.assert_close(metrics[1], metrics[0], **tol)
+    for p, q in zip(plain.params, compiled.params):
+        torch.testing.assert_close(q.grad, p.grad, **tol)
+        torch.testing.assert_close(q, p, **tol)
+    updates = [algo.update(storage, contexts) for algo in (plain, compiled)]
+    for key in updates[0]:
+        torch.testing.assert_close(updates[1][key], updates[0][key], **tol, equal_nan=True)
+    for p, q in zip(params_of(plain), params_of(compiled)):
+        torch.testing.assert_close(q, p, **tol)
+
+
+@pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     contexts = make_contexts()
     first = make_algo(arch, seed=0)

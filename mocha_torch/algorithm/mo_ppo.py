@@ -53,7 +53,14 @@ class PPOConfig:
     graph, to remove the per-kernel launch cost from the update: 1.68x faster updates with TF32
     on an H100, 1.12x in fp32 (docs/performance.md). GPU only. With the captured rollout it
     learned as well as the eager path on four cheetah MDH seeds and one walker MDH pair; off by
-    default until the MDMLP and more walker seeds have trained with it on a GPU."""
+    default until an MDMLP run with it has finished and more walker seeds have trained with it."""
+    compile: bool = False
+    """Opt-in: run each minibatch's loss, forward and backward, through ``torch.compile``
+    (Inductor), which fuses the networks' elementwise kernels (activations, the distribution,
+    the loss). With ``cuda_graph``, whose capture then records the compiled kernels, and TF32 on
+    an H100: the MDH's update 1.17x faster, the MDMLP's 1.82x; four cheetah MDH seeds learned as
+    well (docs/performance.md). The first minibatch step compiles (seconds to tens of seconds).
+    CPU and GPU: Inductor needs a C++ compiler on the CPU, Triton on the GPU."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
@@ -237,6 +244,8 @@ class MOPPO:
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
         self._graph: _GraphedStep | None = None
+        # fullgraph: a graph break could hide a host sync; shapes are fixed by the run's sizes.
+        self._step_loss = torch.compile(self.minibatch_loss, fullgraph=True) if cfg.compile else self.minibatch_loss
 
     # --- acting ----------------------------------------------------------------------------
 
@@ -344,7 +353,7 @@ class MOPPO:
 
     def minibatch_step(self, mb: Minibatch, noise: Tensor) -> Tensor:
         """One optimiser step on one minibatch; returns ``[len(METRICS)]`` (no host sync)."""
-        terms = self.minibatch_loss(mb, noise)
+        terms = self._step_loss(mb, noise)
         self.optimizer.zero_grad(set_to_none=True)
         terms.loss.backward()
         if self.reduce_gradients is not None:  # e.g. averaged over data-parallel ranks

@@ -73,8 +73,8 @@ class TrainConfig:
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
     (1.23x cheetah, 1.05x walker on an H100). GPU only. With the captured update it learned as
     well as the eager path on four cheetah MDH seeds and one walker MDH pair
-    (docs/performance.md); off by default until the MDMLP and more walker seeds have trained
-    with it on a GPU."""
+    (docs/performance.md); off by default until an MDMLP run with it has finished and more walker
+    seeds have trained with it on a GPU."""
     progress: bool = True
     """Show a progress bar."""
 
