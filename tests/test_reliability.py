@@ -542,6 +542,31 @@ def test_sigterm_writes_a_checkpoint_and_exits_cleanly(tmp_path):
     assert not (run / "checkpoint.pt.tmp").exists()
 
 
+def test_sigterm_still_checkpoints_after_a_library_replaced_the_handler(tmp_path, monkeypatch):
+    """A library imported mid-run may install its own SIGTERM handler (Triton does, on the first
+    compiled update, and it ends the process): the trainer installs its handlers again after
+    every iteration, so a later SIGTERM still writes the checkpoint."""
+    stolen = []
+    previous = signal.getsignal(signal.SIGTERM)
+    trainer = Trainer(tiny_config(steps=1000 * TINY_STEPS, checkpoint_every=1000), tmp_path / "run")
+    plain_iteration = trainer.train_iteration
+
+    def train_iteration():
+        if trainer.iteration == 1:
+            signal.signal(signal.SIGTERM, lambda *_: stolen.append(True))  # the library's import
+        if trainer.iteration == 2:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return plain_iteration()
+
+    monkeypatch.setattr(trainer, "train_iteration", train_iteration)
+    try:
+        trainer.run()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert not stolen
+    assert load_checkpoint(tmp_path / "run" / "checkpoint.pt")["iteration"] == 3  # the signal's iteration, then stop
+
+
 def test_a_signal_during_the_final_checkpoint_lets_it_finish(tmp_path, monkeypatch):
     reached_outside = []
     previous = signal.signal(signal.SIGTERM, lambda *_: reached_outside.append(True))  # not the default: a kill

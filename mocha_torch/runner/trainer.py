@@ -178,7 +178,7 @@ class Trainer:
         and on SIGINT/SIGTERM (then returns). Under several ranks, every rank must call it."""
         cfg = self.cfg
         self.logger.start(self)
-        with self._signals():
+        with self._signals() as install_handlers:
             while self.iteration < cfg.iterations and not self._stop_agreed():
                 out = self.train_iteration()
                 self.logger.iteration(self, out)
@@ -188,6 +188,7 @@ class Trainer:
                     self.save()
                 if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
                     self.save(self.run_dir / f"checkpoint_{self.iteration:06d}.pt")
+                install_handlers()  # again: a library this iteration imported may have replaced them
             # Still under the handlers: a signal now (a job's time limit) lets the last
             # checkpoint and the curves finish instead of killing the process mid-save.
             interrupted = self._stop
@@ -206,7 +207,11 @@ class Trainer:
 
     @contextmanager
     def _signals(self):
-        """SIGINT / SIGTERM finish the current iteration, write a checkpoint and stop."""
+        """SIGINT / SIGTERM finish the current iteration, write a checkpoint and stop. Yields a
+        function that installs the handlers again: a native library imported mid-run may replace
+        them. Triton, which the first compiled update imports on a GPU, installs LLVM's signal
+        handlers, under which a SIGTERM has ended processes at once (triton-lang/triton#4129);
+        a GPU run with ``ppo.compile`` stopped that way without its checkpoint."""
         def handler(signum, frame):
             now = time.monotonic()
             if self._stop:  # a second signal: stop now
@@ -217,9 +222,11 @@ class Trainer:
             if self.dist.is_main:
                 print(f"\nreceived {signal.Signals(signum).name}: writing a checkpoint after this iteration "
                       f"(send again to stop at once)", flush=True)
-        previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        def install() -> dict:
+            return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+        previous = install()
         try:
-            yield
+            yield install
         finally:
             for s, h in previous.items():
                 signal.signal(s, h)
