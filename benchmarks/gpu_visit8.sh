@@ -22,5 +22,4 @@ case " ${PARTS:-sigterm mlp walker} " in *" mlp "*)
   timeout ${MLP_PARETO_S:-240} python -m mocha_torch pareto $r --seeds 0 2>&1 | quiet | tail -1
   keep $r $OUT/mlp_compiled_s0.tar.gz ;; esac
 case " ${PARTS:-sigterm mlp walker} " in *" walker "*)
-  timeout ${BENCH_S:-360} python benchmarks/throughput.py --robot walker --worlds 16384 --repeats 3 --stages train \
-    --variants graphs,compiled --json $OUT/throughput_compiled_walker.json 2>&1 | quiet | tail -4 ;; esac
+  ROBOT=walker PARTS=bench bash "$(dirname "$0")/gpu_visit7.sh" | tail -4 ;; esac
