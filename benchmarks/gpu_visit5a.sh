@@ -19,8 +19,8 @@ case " ${PARTS:-check collect e2e} " in *" collect "*)
 case " ${PARTS:-check collect e2e} " in *" profile "*)
   timeout ${PROFILE_S:-200} python benchmarks/profile_iteration.py --tf32 --graphs 2>&1 | quiet | tee $OUT/profile_graphs.log ;; esac
 case " ${PARTS:-check collect e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
-declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="--ppo.cuda-graph true --collect-cuda-graph true"
-                 [compiled]="--ppo.cuda-graph true --collect-cuda-graph true --ppo.compile true")
+BOTH="--ppo.cuda-graph true --collect-cuda-graph true"
+declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="$BOTH" [compiled]="$BOTH --ppo.compile true")
 RUNS=""; E=/tmp/e2e_out; mkdir -p $E  # packed into one archive: a command brings back at most 8 files
 for seed in ${SEEDS:-0}; do
   for mode in ${E2E_MODES:-eager update both}; do

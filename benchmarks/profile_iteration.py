@@ -69,8 +69,9 @@ def main() -> None:
         trainer = Trainer(cfg, run_dir)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-        print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs} compile={args.compile}: {cfg.num_worlds} worlds, "
-              f"{cfg.steps_per_iteration} steps per iteration, {cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
+        print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs} compile={args.compile}: "
+              f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
+              f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)
         profiled(lambda: trainer.ppo.update(trainer.storage, trainer.contexts), device, "update", args.top, args.out)
 

@@ -100,9 +100,8 @@ def memory_gib(device: torch.device) -> float:
     return (torch.cuda.max_memory_allocated(device) + wp.get_mempool_used_mem_high(f"cuda:{device.index or 0}")) / 2**30
 
 
-VARIANTS = {"fp32": {}, "tf32": {"tf32": True},
-            "graphs": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True},
-            "compiled": {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True, "ppo.compile": True}}
+_GRAPHS = {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}
+VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": {**_GRAPHS, "ppo.compile": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
