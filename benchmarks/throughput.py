@@ -7,14 +7,16 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled]
+                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
 `--variants` times the training stages in several configurations in one process, so their ratios
 are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
 captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only) and
-`compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`). Keys of a
+`compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`), `fused`
+(`compiled` with the fused Adam, `ppo.fused_adam`) and `bf16` (`fused` with the networks' hidden
+layers in bf16, `bf16`). Keys of a
 variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
@@ -101,7 +103,10 @@ def memory_gib(device: torch.device) -> float:
 
 
 _GRAPHS = {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}
-VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": {**_GRAPHS, "ppo.compile": True}}
+_COMPILED = {**_GRAPHS, "ppo.compile": True}
+_FUSED = {**_COMPILED, "ppo.fused_adam": True}
+VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
+            "bf16": {**_FUSED, "bf16": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
@@ -174,7 +179,7 @@ def main() -> None:
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d)")
     parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
-                        "tf32, graphs, compiled (see above; graphs and compiled on a GPU)")
+                        f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     device = torch.device(args.device)

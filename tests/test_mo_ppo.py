@@ -311,6 +311,22 @@ def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
 
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
+def test_fused_adam_update_matches_foreach(arch: str) -> None:
+    """``ppo.fused_adam``: a whole update with the fused Adam kernel against the default one."""
+    contexts = make_contexts()
+    storage = rollout(make_algo(arch), contexts, seed=1)
+    plain, fused = make_algo(arch), make_algo(arch, PPOConfig(fused_adam=True))
+    assert fused.optimizer.param_groups[0]["fused"] and not plain.optimizer.param_groups[0]["fused"]
+    updates = [algo.update(storage, contexts) for algo in (plain, fused)]
+    for key in updates[0]:
+        torch.testing.assert_close(updates[1][key], updates[0][key], atol=1e-6, rtol=1e-5, equal_nan=True)
+    initial = params_of(make_algo(arch))
+    assert not all(torch.equal(p, p0) for p, p0 in zip(params_of(fused), initial))  # it did step
+    for p, q in zip(params_of(plain), params_of(fused)):
+        torch.testing.assert_close(q, p, atol=1e-6, rtol=1e-5)
+
+
+@pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     contexts = make_contexts()
     first = make_algo(arch, seed=0)
@@ -318,12 +334,13 @@ def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     first.optimizer.param_groups[0]["lr"] = 1e-3  # a schedule's change must survive too
     state = copy.deepcopy(first.state_dict())
     for group in state["optimizer"]["param_groups"]:
-        group["capturable"] = True  # as a --ppo.cuda-graph run saves it: this run's setting must win
+        group["capturable"] = group["fused"] = True  # as a --ppo.cuda-graph / fused-Adam run saves it:
+        # this run's settings must win
 
     second = make_algo(arch, init_seed=5, seed=123)  # other weights, other generator
     second.load_state_dict(state)
     assert second.optimizer.param_groups[0]["lr"] == 1e-3
-    assert not any(group["capturable"] for group in second.optimizer.param_groups)
+    assert not any(group["capturable"] or group["fused"] for group in second.optimizer.param_groups)
     runs = []
     for algo in (first, second):
         storage = rollout(algo, contexts, seed=2)

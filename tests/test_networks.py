@@ -6,6 +6,7 @@ import dataclasses
 
 import pytest
 import torch
+import torch.nn.functional as F
 from torch import nn
 from torch.distributions import Normal, TanhTransform, TransformedDistribution
 
@@ -113,6 +114,39 @@ def test_functional_base_matches_sequential(g: int) -> None:
     assert out.shape == (g, 10, 6)
     for k in range(g):
         torch.testing.assert_close(out[k], sequential_from(params, k)(x[k]))
+
+
+@pytest.mark.parametrize("arch", ["mdh", "mlp"])
+def test_bf16_hidden_layers_match_a_hand_cast_computation(arch: str) -> None:
+    """``hidden_dtype=torch.bfloat16`` (``bf16`` training): the per-sample hidden layers run in
+    bf16, as explicit casts compute them, and the output layer in float32."""
+    actor = small_pair(arch)[0]
+    actor.hidden_dtype = torch.bfloat16
+    ctx, obs = contexts(3), torch.randn(3, 7, OBS)
+    with torch.no_grad():
+        if arch == "mdh":
+            actor.head.weight.normal_(std=0.1)
+        params = actor.make_params(ctx)
+        out = actor(params, obs)
+        bf = torch.bfloat16
+        if arch == "mdh":
+            x = obs.to(bf)
+            for w, b in params[:-1]:
+                x = F.silu(torch.baddbmm(b.to(bf).unsqueeze(-2), x, w.to(bf).mT))
+            weight, bias = params[-1]
+            expected = torch.baddbmm(bias.unsqueeze(-2), x.float(), weight.mT)
+        else:
+            x = torch.cat([obs, ctx.unsqueeze(1).expand(-1, 7, -1)], -1).to(bf)
+            *hidden, last = [m for m in actor.net if isinstance(m, nn.Linear)]
+            for linear in hidden:
+                x = F.silu(F.linear(x, linear.weight.to(bf), linear.bias.to(bf)))
+            expected = last(x.float())
+        actor.hidden_dtype = torch.float32
+        full = actor(params, obs)
+    assert out.dtype == torch.float32
+    torch.testing.assert_close(out, expected)
+    assert (out - full).abs().max() > 1e-4  # bf16 did change the hidden layers
+    torch.testing.assert_close(out, full, atol=0.05, rtol=0.05)
 
 
 def test_generated_base_matches_sequential() -> None:

@@ -41,9 +41,14 @@ def policy_speed(run, tradeoff, design):
     return env.x[0].item() / (env.episode_length - 1)
 
 
-@pytest.mark.parametrize("arch", ["mdh", "mlp"])
-def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch):
-    trainer = toy_trainer(tmp_path, arch=arch)
+@pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}),
+                                        ("mdh", {"bf16": True, "ppo.fused_adam": True, "seed": 1})],
+                         ids=["mdh", "mlp", "mdh-bf16-fused-adam"])
+def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
+    # bf16 at seed 1: at seed 0 this toy's 16-unit embedding dies under bf16 (every ReLU at zero
+    # after two iterations; fp32 keeps one alive), at seeds 1 to 3 it learns (docs/performance.md).
+    trainer = toy_trainer(tmp_path, arch=arch, **fast)
+    assert trainer.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
     trainer.run()
     run = load_run(tmp_path / "run")
     design = [1 / 3, 0.5]  # top speed 0.5

@@ -61,6 +61,10 @@ class PPOConfig:
     an H100: the MDH's update 1.17x faster, the MDMLP's 1.82x; four cheetah MDH seeds learned as
     well (docs/performance.md). The first minibatch step compiles (seconds to tens of seconds).
     CPU and GPU: Inductor needs a C++ compiler on the CPU, Triton on the GPU."""
+    fused_adam: bool = False
+    """Opt-in: Adam's fused implementation (``torch.optim.Adam(fused=True)``), one multi-tensor
+    kernel per step for the whole update of every parameter instead of several; the same
+    arithmetic. CPU and GPU."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
@@ -240,7 +244,7 @@ class MOPPO:
                              "training; leave it off there")
         # A captured Adam step reads its step count from the device: capturable.
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, eps=cfg.adam_eps,
-                                          capturable=cfg.cuda_graph)
+                                          capturable=cfg.cuda_graph, fused=cfg.fused_adam)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
         self._graph: _GraphedStep | None = None
@@ -399,11 +403,10 @@ class MOPPO:
         """Restore what :meth:`state_dict` saved; call ``begin_rollout`` before acting."""
         self.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
-        # capturable follows this run's ppo.cuda_graph, not the saved run's: a graph needs Adam's
+        # capturable and fused follow this run's config, not the saved run's: a graph needs Adam's
         # step count on the device, an eager step on the CPU wants it off.
-        saved = state["optimizer"]
-        self.optimizer.load_state_dict({**saved, "param_groups": [{**g, "capturable": self.cfg.cuda_graph}
-                                                                  for g in saved["param_groups"]]})
+        saved, mine = state["optimizer"], {"capturable": self.cfg.cuda_graph, "fused": self.cfg.fused_adam}
+        self.optimizer.load_state_dict({**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]})
         self.generator.set_state(state["generator"])
         self._rollout_params = None
         self._graph = None  # it holds the optimiser's old state tensors

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import torch
 from torch import nn
 
 from mocha_torch.networks.hypernetwork import HyperActor, HyperCritic, check_head_init, hyper_param_count
@@ -46,12 +47,22 @@ def build_actor_critic(
     n_obj: int,
     design_dim: int,
     sizes: NetworkSizes = NetworkSizes(),
+    hidden_dtype: torch.dtype = torch.float32,
 ) -> tuple[Actor, Critic]:
     """Actor and critic of architecture ``arch`` for contexts ``[w (n_obj), d (design_dim)]``.
 
     For ``"mlp"`` each network's hidden width is solved so that its parameter count
     matches the MDH network it stands in for (actor for actor, critic for critic).
+    ``hidden_dtype``: the precision of the per-sample hidden layers (``torch.bfloat16`` for
+    ``bf16`` training); the MDH's encoder and head, and every output layer, stay float32.
     """
+    actor, critic = _build(arch, obs_dim, action_dim, n_obj, design_dim, sizes)
+    actor.hidden_dtype = critic.hidden_dtype = hidden_dtype
+    return actor, critic
+
+
+def _build(arch: str, obs_dim: int, action_dim: int, n_obj: int, design_dim: int,
+           sizes: NetworkSizes) -> tuple[Actor, Critic]:
     ctx_dim = n_obj + design_dim
     mdh = dict(encoder_hidden=sizes.encoder_hidden, embedding_dim=sizes.embedding_dim, base_hidden=sizes.base_hidden)
     if arch == "mdh":

@@ -70,18 +70,25 @@ def unflatten_base(flat: Tensor, shapes: list[tuple[int, int]]) -> BaseParams:
     ]
 
 
-def apply_base(params: BaseParams, x: Tensor) -> Tensor:
+def hidden_precision(x: Tensor, dtype: torch.dtype):
+    """Autocast to ``dtype`` for a network's hidden layers (``bf16`` training); at float32 a
+    context that changes nothing. Autocast's cache of cast weights stays off: CUDA graph
+    capture does not allow it."""
+    return torch.autocast(x.device.type, dtype=dtype, enabled=dtype != torch.float32, cache_enabled=False)
+
+
+def apply_base(params: BaseParams, x: Tensor, hidden_dtype: torch.dtype = torch.float32) -> Tensor:
     """Run the base MLP of every context: ``x [G, B, in] -> [G, B, out]``.
 
-    Hidden layers use SiLU (swish, Brax PPO's default); the output layer is linear.
+    Hidden layers use SiLU (swish, Brax PPO's default), computed in ``hidden_dtype``; the
+    output layer is linear and float32, as the log-probabilities and values need.
     """
-    last = len(params) - 1
-    for i, (weight, bias) in enumerate(params):
-        # bias [G, 1, out] broadcasts over B; weight.mT is a view that BLAS reads transposed.
-        x = torch.baddbmm(bias.unsqueeze(-2), x, weight.mT)
-        if i < last:
-            x = F.silu(x)
-    return x
+    *hidden, (weight, bias) = params
+    with hidden_precision(x, hidden_dtype):
+        for w, b in hidden:
+            # b [G, 1, out] broadcasts over B; w.mT is a view that BLAS reads transposed.
+            x = F.silu(torch.baddbmm(b.unsqueeze(-2), x, w.mT))
+    return torch.baddbmm(bias.unsqueeze(-2), x.float(), weight.mT)
 
 
 def check_width(name: str, x: Tensor, expected: int) -> None:

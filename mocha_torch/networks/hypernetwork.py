@@ -79,6 +79,9 @@ class Hypernetwork(nn.Module):
     tensors either way.
     """
 
+    hidden_dtype: torch.dtype = torch.float32
+    """Precision of the base network's hidden layers (``build_actor_critic``'s ``hidden_dtype``)."""
+
     def __init__(
         self,
         obs_dim: int,
@@ -114,7 +117,7 @@ class Hypernetwork(nn.Module):
         """Raw base-network outputs ``[G, B, out_dim]`` for ``obs [G, B, obs_dim]``."""
         check_width("obs", obs, self.obs_dim)
         check_grouped("obs", obs, params[0][0].shape[0])
-        return apply_base(params, obs)
+        return apply_base(params, obs, self.hidden_dtype)
 
 
 class HyperActor(Hypernetwork):

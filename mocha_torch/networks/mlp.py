@@ -12,7 +12,7 @@ import torch
 from torch import Tensor, nn
 
 from mocha_torch.networks import distributions
-from mocha_torch.networks.functional import check_grouped, check_width, kaiming_init_
+from mocha_torch.networks.functional import check_grouped, check_width, hidden_precision, kaiming_init_
 
 
 def build_mlp(
@@ -53,6 +53,10 @@ def matched_width(in_dim: int, out_dim: int, n_hidden: int, target: int) -> int:
 class ContextMLP(nn.Module):
     """SiLU MLP on ``[obs, context]`` per sample: ``n_hidden`` layers of ``width``."""
 
+    hidden_dtype: torch.dtype = torch.float32
+    """Precision of the hidden layers (``build_actor_critic``'s ``hidden_dtype``); the output
+    layer is float32."""
+
     def __init__(self, obs_dim: int, out_dim: int, ctx_dim: int, width: int, n_hidden: int = 3) -> None:
         super().__init__()
         self.obs_dim, self.ctx_dim, self.out_dim = obs_dim, ctx_dim, out_dim
@@ -69,7 +73,10 @@ class ContextMLP(nn.Module):
         check_grouped("obs", obs, context.shape[0])
         # Every sample of context g sees the same [w, d]; expand is a view, cat copies once.
         ctx = context.unsqueeze(1).expand(-1, obs.shape[1], -1)
-        return self.net(torch.cat([obs, ctx], dim=-1))
+        x = torch.cat([obs, ctx], dim=-1)
+        with hidden_precision(x, self.hidden_dtype):
+            x = self.net[:-1](x)
+        return self.net[-1](x.float())
 
 
 class MLPActor(ContextMLP):

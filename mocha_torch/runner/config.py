@@ -68,6 +68,13 @@ class TrainConfig:
     single-threaded CPU backend (0: torch's default)."""
     tf32: bool = False
     """Allow TF32 matmuls on GPU (faster; off by default until shown harmless)."""
+    bf16: bool = False
+    """Opt-in: the networks' hidden layers in bfloat16 (``torch.autocast``) while training
+    (acting, the update, the quick evaluation); their output layers, the generated weights,
+    the distribution, the values and the loss stay float32, as do parameters and Adam. Halves
+    the hidden activations' memory traffic and runs the base networks' matrix products on bf16
+    tensor cores, at an 8-bit mantissa in the hidden activations. A saved run is evaluated and
+    searched in float32. CPU and GPU."""
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection

@@ -68,7 +68,8 @@ class Trainer:
                              + (f" / {dist.world_size} processes = {N}" if dist.enabled else ""))
         self.env, self.robot = env, robot
         self.n_obj = env.n_obj
-        actor, critic = build_actor_critic(cfg.arch, env.obs_dim, env.action_dim, env.n_obj, env.design_dim, cfg.network)
+        actor, critic = build_actor_critic(cfg.arch, env.obs_dim, env.action_dim, env.n_obj, env.design_dim,
+                                           cfg.network, torch.bfloat16 if cfg.bf16 else torch.float32)
         self.actor, self.critic = actor.to(self.device), critic.to(self.device)
         self.ppo = MOPPO(self.actor, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
                          reduce_gradients=dist.average_gradients if dist.enabled else None)
