@@ -64,7 +64,8 @@ class PPOConfig:
     fused_adam: bool = False
     """Opt-in: Adam's fused implementation (``torch.optim.Adam(fused=True)``), one multi-tensor
     kernel per step for the whole update of every parameter instead of several; the same
-    arithmetic. CPU and GPU."""
+    arithmetic. On the compiled, captured path the cheetah MDH's update 0.081 to 0.069 s on an
+    H200 (docs/performance.md). CPU and GPU."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:

@@ -73,8 +73,9 @@ class TrainConfig:
     (acting, the update, the quick evaluation); their output layers, the generated weights,
     the distribution, the values and the loss stay float32, as do parameters and Adam. Halves
     the hidden activations' memory traffic and runs the base networks' matrix products on bf16
-    tensor cores, at an 8-bit mantissa in the hidden activations. A saved run is evaluated and
-    searched in float32. CPU and GPU."""
+    tensor cores, at an 8-bit mantissa in the hidden activations. With every other speed flag
+    on, cheetah training 1.21x faster (MDH) and 1.92x (MDMLP) on an H200; one MDH seed learned
+    as well (docs/performance.md). A saved run is evaluated and searched in float32. CPU and GPU."""
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
