@@ -20,7 +20,8 @@ layers in bf16, `bf16`). Keys of a
 variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
-Every figure is a median over repeats, timed with device synchronisation after a warm-up.
+Every figure is a median over repeats (the collect and learn seconds too, since the ninth
+session; before, those were the last repeat's), timed with device synchronisation after a warm-up.
 Steps are control steps of every world (a walker control step is two physics steps).
 """
 
@@ -136,7 +137,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
             trainer = Trainer(cfg, run_dir)
             for _ in range(2):
                 trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-            times_c, times_d = [], []
+            times_c, times_d, collect_s, learn_s = [], [], [], []
             for _ in range(repeats):
                 synchronize(device)
                 start = time.perf_counter()
@@ -145,17 +146,20 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
                 times_c.append(time.perf_counter() - start)
                 out = trainer.train_iteration()
                 times_d.append(out["collect_s"] + out["learn_s"])
+                collect_s.append(out["collect_s"])
+                learn_s.append(out["learn_s"])
             n, tag = cfg.steps_per_iteration, suffix(variant)
             row[f"{arch}_worlds"] = cfg.num_worlds
             if arch == "mdh":
                 row[f"rollout_steps_per_s{tag}"] = n / statistics.median(times_c)
             row[f"train_{arch}_steps_per_s{tag}"] = n / statistics.median(times_d)
-            row[f"train_{arch}_collect_s{tag}"], row[f"train_{arch}_learn_s{tag}"] = out["collect_s"], out["learn_s"]
+            c_s, l_s = statistics.median(collect_s), statistics.median(learn_s)
+            row[f"train_{arch}_collect_s{tag}"], row[f"train_{arch}_learn_s{tag}"] = c_s, l_s
             row[f"train_{arch}_memory_gib{tag}"] = memory_gib(device)
             row[f"{arch}_params"] = sum(trainer.param_counts.values())
             print(f"{robot} {cfg.num_worlds} worlds {arch} {variant}: rollout {n / statistics.median(times_c):.3e} "
                   f"steps/s, training {row[f'train_{arch}_steps_per_s{tag}']:.3e} steps/s (collect "
-                  f"{out['collect_s']:.3f} s, learn {out['learn_s']:.3f} s per iteration), memory "
+                  f"{c_s:.3f} s, learn {l_s:.3f} s per iteration), memory "
                   f"{row[f'train_{arch}_memory_gib{tag}']:.1f} GiB", flush=True)
             del trainer
     return row
