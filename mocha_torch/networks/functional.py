@@ -11,6 +11,8 @@ single batched matmul in which context ``g``'s ``B`` samples meet context ``g``'
 
 from __future__ import annotations
 
+from contextlib import nullcontext
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor
@@ -72,9 +74,11 @@ def unflatten_base(flat: Tensor, shapes: list[tuple[int, int]]) -> BaseParams:
 
 def hidden_precision(x: Tensor, dtype: torch.dtype):
     """Autocast to ``dtype`` for a network's hidden layers (``bf16`` training); at float32 a
-    context that changes nothing. Autocast's cache of cast weights stays off: CUDA graph
-    capture does not allow it."""
-    return torch.autocast(x.device.type, dtype=dtype, enabled=dtype != torch.float32, cache_enabled=False)
+    context that changes nothing (a caller's own autocast stays in force). Autocast's cache of
+    cast weights stays off: CUDA graph capture does not allow it."""
+    if dtype == torch.float32:
+        return nullcontext()
+    return torch.autocast(x.device.type, dtype=dtype, cache_enabled=False)
 
 
 def apply_base(params: BaseParams, x: Tensor, hidden_dtype: torch.dtype = torch.float32) -> Tensor:

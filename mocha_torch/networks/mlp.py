@@ -74,9 +74,11 @@ class ContextMLP(nn.Module):
         # Every sample of context g sees the same [w, d]; expand is a view, cat copies once.
         ctx = context.unsqueeze(1).expand(-1, obs.shape[1], -1)
         x = torch.cat([obs, ctx], dim=-1)
+        *hidden, output = self.net  # the modules themselves: slicing would build a Sequential per call
         with hidden_precision(x, self.hidden_dtype):
-            x = self.net[:-1](x)
-        return self.net[-1](x.float())
+            for layer in hidden:
+                x = layer(x)
+        return output(x.float())
 
 
 class MLPActor(ContextMLP):
