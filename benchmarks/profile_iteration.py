@@ -1,7 +1,7 @@
 """Where a training iteration's time goes: torch.profiler over one collection and one update.
 
   python benchmarks/profile_iteration.py [--robot cheetah] [--arch mdh] [--tf32] [--graphs] [--compile] [--fused-adam]
-                                             [--bf16] [--top 15] [--out DIR]
+                                             [--bf16] [--collect-compile] [--top 15] [--out DIR]
 
 Uses the training configuration of `--preset` (gpu on a GPU). Prints, for the collection and
 for the PPO update separately, the wall time, the summed GPU kernel time (less than the wall
@@ -9,13 +9,16 @@ time where the GPU waits on the host: launches, Python) and the kernels that tak
 GPU time. `--graphs` profiles the captured rollout and update (both captured during the
 warm-up iterations) instead of the eager ones; `--compile` runs the update's loss through
 torch.compile (`ppo.compile`), `--fused-adam` uses the fused Adam (`ppo.fused_adam`), `--bf16`
-computes the networks' hidden layers in bf16 (`bf16`). `--out` also writes each phase's full
-table and a Chrome trace.
+computes the networks' hidden layers in bf16 (`bf16`), `--collect-compile` compiles the rollout's
+per-step torch work (`collect_compile`). `--out` also writes each phase's full
+table, a Chrome trace and a summary of the trace's kernels (`kernel_summary`: how many of each
+kind, their time, and the time the GPU ran none).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -25,6 +28,36 @@ from torch.profiler import ProfilerActivity, profile
 
 from mocha_torch.runner.config import resolve
 from mocha_torch.runner.trainer import Trainer
+
+
+KERNEL_KINDS = (("warp", ("wp_", "_cuda_kernel")), ("gemm", ("gemm", "cutlass", "sm80_", "sm90_", "cublas")),
+                ("triton", ("triton_",)))
+"""Kinds of kernel by name: the first whose name contains one of the markers; otherwise torch."""
+
+
+def kernel_kind(name: str) -> str:
+    return next((kind for kind, marks in KERNEL_KINDS if any(m in name for m in marks)), "torch")
+
+
+def kernel_summary(trace: Path) -> dict:
+    """From a Chrome trace: per kind of kernel, the count and the summed seconds; the span from
+    the first kernel's start to the last one's end; and ``idle_s``, the part of the span in which
+    no kernel ran (gaps between a graph's kernels, work waiting on the host)."""
+    kernels = sorted((e["ts"], e["dur"], e["name"]) for e in json.loads(trace.read_text())["traceEvents"]
+                     if e.get("cat") == "kernel")
+    if not kernels:
+        return {}
+    busy, end = 0.0, kernels[0][0]
+    kinds: dict[str, list[float]] = {}
+    for ts, dur, name in kernels:
+        busy += max(0.0, ts + dur - max(ts, end))  # the union of the kernels' intervals
+        end = max(end, ts + dur)
+        count_s = kinds.setdefault(kernel_kind(name), [0, 0.0])
+        count_s[0] += 1
+        count_s[1] += dur / 1e6
+    span = (end - kernels[0][0]) / 1e6
+    return {"kernels": len(kernels), "span_s": span, "idle_s": span - busy / 1e6,
+            "kinds": {k: {"count": c, "seconds": t} for k, (c, t) in sorted(kinds.items())}}
 
 
 def profiled(fn, device: torch.device, label: str, top: int, out: Path | None) -> None:
@@ -45,6 +78,9 @@ def profiled(fn, device: torch.device, label: str, top: int, out: Path | None) -
     if out is not None:
         (out / f"{label}.txt").write_text(events.table(sort_by=key, row_limit=100, max_name_column_width=120))
         prof.export_chrome_trace(str(out / f"{label}_trace.json"))
+        summary = kernel_summary(out / f"{label}_trace.json")
+        (out / f"{label}_kernels.json").write_text(json.dumps(summary, indent=1))
+        print(f"== {label} kernels: {json.dumps(summary)}", flush=True)
 
 
 def main() -> None:
@@ -59,6 +95,8 @@ def main() -> None:
     parser.add_argument("--compile", action="store_true", help="torch.compile the update's loss (ppo.compile)")
     parser.add_argument("--fused-adam", action="store_true", help="the fused Adam (ppo.fused_adam)")
     parser.add_argument("--bf16", action="store_true", help="bf16 hidden layers (bf16)")
+    parser.add_argument("--collect-compile", action="store_true",
+                        help="the rollout's per-step torch work through torch.compile (collect_compile)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
     args = parser.parse_args()
@@ -66,7 +104,8 @@ def main() -> None:
     cfg = resolve(args.robot, args.preset, {}, {"device": str(device), "arch": args.arch, "progress": False,
                                                  "eval_every": 0, "tf32": args.tf32, "collect_cuda_graph": args.graphs,
                                                  "ppo.cuda_graph": args.graphs, "ppo.compile": args.compile,
-                                                 "ppo.fused_adam": args.fused_adam, "bf16": args.bf16},
+                                                 "ppo.fused_adam": args.fused_adam, "bf16": args.bf16,
+                                                 "collect_compile": args.collect_compile},
                  device.type == "cuda")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -75,7 +114,7 @@ def main() -> None:
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
         print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs} compile={args.compile} "
-              f"fused_adam={args.fused_adam} bf16={args.bf16}: "
+              f"fused_adam={args.fused_adam} bf16={args.bf16} collect_compile={args.collect_compile}: "
               f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)

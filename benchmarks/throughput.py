@@ -7,7 +7,8 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16]
+                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile]
+                                  [--archs mdh,mlp]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
@@ -15,8 +16,9 @@ number of trials per context C chosen to give the world count: worlds = M * K * 
 are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
 captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only) and
 `compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`), `fused`
-(`compiled` with the fused Adam, `ppo.fused_adam`) and `bf16` (`fused` with the networks' hidden
-layers in bf16, `bf16`). Keys of a
+(`compiled` with the fused Adam, `ppo.fused_adam`), `bf16` (`fused` with the networks' hidden
+layers in bf16, `bf16`) and `collect_compile` (`bf16` with the rollout's per-step torch work
+through torch.compile, `collect_compile`). Keys of a
 variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
@@ -36,6 +38,7 @@ import torch
 
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
+from mocha_torch.networks import ARCHITECTURES
 from mocha_torch.runner.config import resolve
 from mocha_torch.system import device_name, versions
 
@@ -106,8 +109,9 @@ def memory_gib(device: torch.device) -> float:
 _GRAPHS = {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}
 _COMPILED = {**_GRAPHS, "ppo.compile": True}
 _FUSED = {**_COMPILED, "ppo.fused_adam": True}
+_BF16 = {**_FUSED, "bf16": True}
 VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
-            "bf16": {**_FUSED, "bf16": True}}
+            "bf16": _BF16, "collect_compile": {**_BF16, "collect_compile": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
@@ -117,15 +121,15 @@ def suffix(variant: str) -> str:
 
 
 def measure_training(robot: str, worlds: int, device: torch.device, repeats: int, preset: str,
-                     variant: str = "fp32") -> dict:
-    """(c) rollout and (d) full-iteration env steps/s for both architectures; keys end in
-    `suffix(variant)`."""
+                     variant: str = "fp32", archs: tuple[str, ...] = ARCHITECTURES) -> dict:
+    """(c) rollout (with the MDH) and (d) full-iteration env steps/s for each of `archs`; keys
+    end in `suffix(variant)`."""
     import tempfile
 
     from mocha_torch.runner.trainer import Trainer
 
     row = {}
-    for arch in ("mdh", "mlp"):
+    for arch in archs:
         probe = resolve(robot, preset, {}, {"device": str(device)}, device.type == "cuda")
         per_context = probe.designs * probe.tradeoffs
         trials = max(1, worlds // per_context)
@@ -184,6 +188,8 @@ def main() -> None:
     parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
                         f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
+    parser.add_argument("--archs", default="mdh,mlp", help="comma-separated architectures of the training "
+                        "stages: mdh, mlp (the MDMLP's iterations take seconds each)")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     device = torch.device(args.device)
@@ -196,6 +202,9 @@ def main() -> None:
     variants = args.variants.split(",")
     if set(variants) - set(VARIANTS):
         parser.error(f"--variants takes {', '.join(VARIANTS)}, got {args.variants!r}")
+    archs = tuple(args.archs.split(","))
+    if set(archs) - set(ARCHITECTURES):
+        parser.error(f"--archs takes {', '.join(ARCHITECTURES)}, got {args.archs!r}")
     preset = args.preset or ("gpu" if gpu else "cpu")
     for variant in variants:  # refused by the config's own checks (graphs on the CPU) before anything runs
         try:
@@ -210,7 +219,7 @@ def main() -> None:
                 row |= measure(r, n, device, steps, args.repeats, min(args.designs, n), sim)
             if "train" in stages:
                 for variant in variants:
-                    row |= measure_training(r, n, device, args.repeats, preset, variant)
+                    row |= measure_training(r, n, device, args.repeats, preset, variant, archs)
             rows.append(row)
     result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "rows": rows}
     if args.json:

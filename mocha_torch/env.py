@@ -27,6 +27,11 @@ class SimConfig:
     """Constraint rows allocated per world; default: the worst case for `nconmax` contacts."""
     check_inputs: bool = True
     """Validate actions every step (shape, device, finite). Costs a host sync per step."""
+    compile_step: bool = False
+    """Run the step's torch work after the physics (rewards, terminations, observations,
+    automatic resets: some fifty small kernels) through ``torch.compile``, which fuses it into a
+    few. The first steps compile (seconds). Needs Inductor: a C++ compiler on the CPU, Triton on
+    the GPU."""
 
 
 class MochaEnv:
@@ -59,6 +64,9 @@ class MochaEnv:
         self.start_qpos = torch.zeros(n, nq, device=self.device)
         self.stand_ratio = torch.ones(n, device=self.device)
         self.set_designs(torch.as_tensor(robot.original_design(), dtype=torch.float32).expand(n, -1))
+        # fullgraph: a graph break could hide a host sync; shapes are fixed by num_worlds.
+        self._after_physics = (torch.compile(self._after_physics, fullgraph=True) if self.cfg.compile_step
+                               else self._after_physics)
 
     # --- sizes -----------------------------------------------------------------------------
     @property
@@ -168,10 +176,17 @@ class MochaEnv:
         given, is this step's `reset_noise()` drawn ahead."""
         if self.cfg.check_inputs:
             self._check_actions(actions)
+        # drawn first, which keeps the generator's order: the physics draws nothing
+        reset_noise = self.reset_noise() if reset_noise is None else reset_noise
         action = self.robot.action_transform(actions)
         qpos_before = self.sim.qpos.clone()
         self.sim.ctrl.copy_(action)
         self.sim.step()
+        return self._after_physics(qpos_before, action, reset_noise)
+
+    def _after_physics(self, qpos_before: torch.Tensor, action: torch.Tensor, reset_noise: torch.Tensor):
+        """`step`'s results from the state the physics left: rewards, terminations, the final
+        observations, then the automatic resets (`SimConfig.compile_step` compiles this)."""
         qpos = self.sim.qpos
         ctx = StepContext(
             qpos_before=qpos_before, qpos=qpos, action=action, dt=self.sim.control_dt,

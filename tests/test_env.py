@@ -178,3 +178,36 @@ def test_reset_noise_drawn_ahead_steps_exactly_like_the_env_drawing_it(env):
         runs.append((torch.stack(outs), env.qpos.clone(), env.generator.get_state()))
     (obs_a, qpos_a, rng_a), (obs_b, qpos_b, rng_b) = runs
     assert torch.equal(obs_a, obs_b) and torch.equal(qpos_a, qpos_b) and torch.equal(rng_a, rng_b)
+
+
+@pytest.mark.parametrize("robot", ["cheetah", "walker"])
+def test_compiled_step_matches_the_plain_one(robot):
+    """`SimConfig.compile_step`: the step's torch work after the physics through torch.compile.
+    Each step starts both envs from the same state, with a world tipping over (a reset) and one
+    diverging along the way; every output matches the plain step within float tolerance."""
+    from torch._dynamo.utils import counters
+
+    plain, compiled = (mt.make_env(robot, num_worlds=N, sim=SimConfig(compile_step=c)) for c in (False, True))
+    graphs_before = counters["stats"]["unique_graphs"]
+    designs = torch.tensor([[1 / 3] * 6, [0.0] * 6, [1.0] * 6, [0.2, 0.9, 0.4, 0.6, 0.1, 0.8]])
+    for env in (plain, compiled):
+        env.set_designs(designs)
+        env.reset()
+    g = torch.Generator().manual_seed(0)
+    terminated = diverged = 0
+    for t in range(12):
+        if t == 3:
+            plain.qpos[0, 2] = 3.0  # tips over: terminated and reset
+        if t == 6:
+            plain.qvel[1, 3] = float("nan")  # diverges: reported and reset
+        for name in ("qpos", "qvel", "qacc_warmstart", "time"):
+            getattr(compiled.sim, name).copy_(getattr(plain.sim, name))
+        compiled.episode_step.copy_(plain.episode_step)
+        actions, noise = torch.rand(N, 6, generator=g) * 2 - 1, plain.reset_noise()
+        a, b = plain.step(actions, noise), compiled.step(actions, noise)
+        for x, y in zip((*a[:4], *a[4].values()), (*b[:4], *b[4].values())):
+            torch.testing.assert_close(x, y, rtol=1e-5, atol=1e-5)
+        torch.testing.assert_close(plain.qpos, compiled.qpos, rtol=1e-5, atol=1e-5)
+        terminated, diverged = terminated + int(b[2].sum()), diverged + int(b[4]["diverged"].sum())
+    assert terminated >= 2 and diverged == 1  # the resets were exercised
+    assert counters["stats"]["unique_graphs"] > graphs_before  # the compiled path did compile

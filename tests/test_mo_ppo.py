@@ -14,10 +14,12 @@ from mocha_torch.algorithm import (
     PPOConfig,
     RolloutStorage,
     context_grid,
+    from_contexts,
     normalize_advantages,
     ppo_loss,
     sample_designs,
     sample_tradeoffs,
+    to_contexts,
 )
 from mocha_torch.networks import ARCHITECTURES, NetworkSizes, build_actor_critic
 from toy_env import fake_rollout
@@ -365,6 +367,15 @@ def test_act_shapes_and_deterministic_mode(arch: str) -> None:
     torch.testing.assert_close(algo.value(obs), value)
     with pytest.raises(ValueError, match="obs"):
         algo.act(obs[:-1])
+    # a whole rollout's values in one pass per context are each step's own values
+    rollout_obs = torch.randn(3, N, OBS)
+    values = algo.rollout_values(rollout_obs)
+    assert values.shape == (3, N, N_OBJ)
+    for t in range(3):
+        torch.testing.assert_close(values[t], algo.value(rollout_obs[t]))
+    assert torch.equal(from_contexts(to_contexts(rollout_obs, algo.G), 3), rollout_obs)
+    with pytest.raises(ValueError, match="obs"):
+        algo.rollout_values(obs)
     # noise drawn ahead (a rollout draws every step's first) acts exactly like act's own draw
     state = algo.generator.get_state()
     drawn = algo.act(obs)

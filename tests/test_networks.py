@@ -129,6 +129,10 @@ def test_bf16_hidden_layers_match_a_hand_cast_computation(arch: str) -> None:
         params = actor.make_params(ctx)
         out = actor(params, obs)
         bf = torch.bfloat16
+        acting = actor.acting_params(ctx)  # cast once per rollout: bitwise autocast's per-call casts
+        assert torch.equal(actor(acting, obs), out)
+        if arch == "mdh":
+            assert [w.dtype for w, _ in acting] == [bf] * (len(params) - 1) + [torch.float32]
         if arch == "mdh":
             x = obs.to(bf)
             for w, b in params[:-1]:

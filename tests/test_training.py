@@ -42,11 +42,11 @@ def policy_speed(run, tradeoff, design):
 
 
 @pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}),
-                                        ("mdh", {"bf16": True, "ppo.fused_adam": True, "seed": 1})],
+                                        ("mdh", {"bf16": True, "ppo.fused_adam": True, "network.embedding_dim": 32})],
                          ids=["mdh", "mlp", "mdh-bf16-fused-adam"])
 def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
-    # bf16 at seed 1: at seed 0 this toy's 16-unit embedding dies under bf16 (every ReLU at zero
-    # after two iterations; fp32 keeps one alive), at seeds 1 to 3 it learns (docs/performance.md).
+    # bf16 with a 32-unit embedding: with this toy's 16 units it learned at 1 of seeds 0 to 3
+    # (at seed 0 every unit died), with 32 at all four (docs/performance.md).
     trainer = toy_trainer(tmp_path, arch=arch, **fast)
     assert trainer.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
     trainer.run()
@@ -105,3 +105,23 @@ def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
     G = cfg.designs * cfg.tradeoffs
     # one rollout over all G contexts, then one per minibatch of the update, never per step
     assert calls == [G] + [G // cfg.ppo.minibatches] * (cfg.ppo.epochs * cfg.ppo.minibatches)
+
+
+def test_compiled_collection_matches_plain(tmp_path):
+    """`collect_compile`: the rollout's acting and its storage and tally writes through
+    torch.compile give the plain rollout's storage and statistics, iteration after iteration."""
+    from torch._dynamo.utils import counters
+
+    graphs_before = counters["stats"]["unique_graphs"]
+    trainers = [toy_trainer(tmp_path / str(c), collect_compile=c) for c in (False, True)]
+    for _ in range(3):
+        stats = [trainer.train_iteration() for trainer in trainers]
+        (plain, compiled) = (trainer.storage for trainer in trainers)
+        for name in ("obs", "u", "log_prob", "values", "rewards", "next_values"):
+            torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-4, atol=1e-4)
+        for name in ("terminated", "truncated", "valid"):
+            assert torch.equal(getattr(plain, name), getattr(compiled, name))
+        for key in ("episode_return", "reward_per_step", "episodes"):
+            torch.testing.assert_close(stats[0][key], stats[1][key], rtol=1e-4, atol=1e-4, equal_nan=True)
+    assert stats[0]["episodes"] > 0  # episodes ended, so the tallies were exercised
+    assert counters["stats"]["unique_graphs"] >= graphs_before + 2  # acting and recording compiled

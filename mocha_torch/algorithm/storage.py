@@ -49,24 +49,26 @@ class RolloutStorage:
         obs: Tensor,
         u: Tensor,
         log_prob: Tensor,
-        values: Tensor,
         rewards: Tensor,
-        next_values: Tensor,
         terminated: Tensor,
         truncated: Tensor,
         valid: Tensor,
+        values: Tensor | None = None,
+        next_values: Tensor | None = None,
     ) -> None:
         """Copy step ``t``'s tensors (each ``[N, ...]``) into the buffers, allocating nothing.
 
         ``next_values`` is ``V(final_obs)`` for truncated steps and ``V(next obs)`` otherwise
-        (a terminated step's is ignored).
+        (a terminated step's is ignored). ``values`` and ``next_values`` may be left out and
+        written for the whole rollout at once (the trainer does: ``MOPPO.rollout_values``).
         """
         self.obs[t].copy_(obs)
         self.u[t].copy_(u)
         self.log_prob[t].copy_(log_prob)
-        self.values[t].copy_(values)
         self.rewards[t].copy_(rewards)
-        self.next_values[t].copy_(next_values)
+        for buffer, x in ((self.values, values), (self.next_values, next_values)):
+            if x is not None:
+                buffer[t].copy_(x)
         self.terminated[t].copy_(terminated)
         self.truncated[t].copy_(truncated)
         self.valid[t].copy_(valid)

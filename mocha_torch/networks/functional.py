@@ -81,6 +81,14 @@ def hidden_precision(x: Tensor, dtype: torch.dtype):
     return torch.autocast(x.device.type, dtype=dtype, cache_enabled=False)
 
 
+def cast_hidden(params: BaseParams, dtype: torch.dtype) -> BaseParams:
+    """``params`` with the hidden layers' weights and biases in ``dtype`` and the output layer
+    as it is: what ``apply_base`` under ``hidden_precision`` casts them to on every call, cast
+    once (acting reuses one rollout's weights at every step)."""
+    *hidden, output = params
+    return [(w.to(dtype), b.to(dtype)) for w, b in hidden] + [output]
+
+
 def apply_base(params: BaseParams, x: Tensor, hidden_dtype: torch.dtype = torch.float32) -> Tensor:
     """Run the base MLP of every context: ``x [G, B, in] -> [G, B, out]``.
 

@@ -17,6 +17,7 @@ from mocha_torch.networks import distributions
 from mocha_torch.networks.functional import (
     BaseParams,
     apply_base,
+    cast_hidden,
     check_grouped,
     check_width,
     init_base_flat,
@@ -112,6 +113,13 @@ class Hypernetwork(nn.Module):
         """
         check_width("context", context, self.ctx_dim)
         return unflatten_base(self.head(self.encoder(context)), self.base_shapes)
+
+    def acting_params(self, context: Tensor) -> BaseParams:
+        """``make_params`` for acting, without gradients: the hidden layers already in
+        ``hidden_dtype`` (bitwise what autocast would give at every step; at bf16 acting then
+        reads half the bytes)."""
+        params = self.make_params(context)
+        return params if self.hidden_dtype == torch.float32 else cast_hidden(params, self.hidden_dtype)
 
     def forward(self, params: BaseParams, obs: Tensor) -> Tensor:
         """Raw base-network outputs ``[G, B, out_dim]`` for ``obs [G, B, obs_dim]``."""

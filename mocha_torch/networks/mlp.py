@@ -67,6 +67,10 @@ class ContextMLP(nn.Module):
         check_width("context", context, self.ctx_dim)
         return context
 
+    def acting_params(self, context: Tensor) -> Tensor:
+        """``make_params`` (the MDH's interface; autocast casts this network's own weights)."""
+        return self.make_params(context)
+
     def forward(self, context: Tensor, obs: Tensor) -> Tensor:
         """Raw outputs ``[G, B, out_dim]`` for ``obs [G, B, obs_dim]`` under ``context [G, ctx]``."""
         check_width("obs", obs, self.obs_dim)

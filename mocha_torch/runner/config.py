@@ -83,6 +83,13 @@ class TrainConfig:
     well as the eager path on four cheetah MDH seeds and one walker MDH pair
     (docs/performance.md); off by default until an MDMLP run with it has finished and more walker
     seeds have trained with it on a GPU."""
+    collect_compile: bool = False
+    """Opt-in: run the rollout's per-step torch work through ``torch.compile``: the observation
+    normaliser and the policy's sampling, the env's rewards, observations and resets after the
+    physics (``SimConfig.compile_step``), and the storage and tally writes. Fuses about 125
+    small kernels a control step into a few, which matters where they bound the captured
+    rollout (docs/performance.md). The first rollout compiles (seconds). CPU and GPU: Inductor
+    needs a C++ compiler on the CPU, Triton on the GPU."""
     progress: bool = True
     """Show a progress bar."""
 

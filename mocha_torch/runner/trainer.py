@@ -62,7 +62,7 @@ class Trainer:
         if env is None:
             from mocha_torch.env import MochaEnv, SimConfig
 
-            env = MochaEnv(robot, N, self.device, seed, SimConfig(check_inputs=False))
+            env = MochaEnv(robot, N, self.device, seed, SimConfig(check_inputs=False, compile_step=cfg.collect_compile))
         if env.num_worlds != N:
             raise ValueError(f"env has {env.num_worlds} worlds, config needs M*K*C = {cfg.num_worlds}"
                              + (f" / {dist.world_size} processes = {N}" if dist.enabled else ""))
@@ -84,6 +84,10 @@ class Trainer:
         self.tally = RolloutTally.zeros(env.n_obj, self.device)
         self.w_world = torch.zeros(N, env.n_obj, device=self.device)  # each world's trade-off
         self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
+        # fullgraph: a graph break could hide a host sync. The step index t compiles twice
+        # (as a constant, then as a symbol once it changes).
+        compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.collect_compile else (lambda fn: fn)
+        self._act, self._record = compiled(self._act_step), compiled(self._record_step)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
         self.obs: torch.Tensor | None = None
@@ -135,29 +139,39 @@ class Trainer:
                 "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
 
     def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
-        """The `unroll` control steps of a rollout from `obs`; returns the last observation. No
-        random draws, host syncs or new inputs of its own: `GraphedRollout` can capture it."""
-        env, st, ppo, tally = self.env, self.storage, self.ppo, self.tally
+        """The `unroll` control steps of a rollout from `obs`, then the values of all its steps;
+        returns the last observation. No random draws, host syncs or new inputs of its own:
+        `GraphedRollout` can capture it."""
         for t in range(self.cfg.unroll):
-            obs_n = self.normalizer.normalize(obs)
-            action, u, log_prob, value = ppo.act(obs_n, self.noise.action[t])
-            next_obs, rewards, terminated, truncated, info = env.step(action, self.noise.reset[t])
-            valid = ~info["diverged"]
-            st.add(t, obs=obs_n, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=value,
-                   terminated=terminated, truncated=truncated, valid=valid)
-            self.raw_obs[t] = obs
-            self.final_obs[t] = info["final_obs"]
-            valid_rewards = torch.where(valid[:, None], rewards, 0.0)
-            tally.reward_sum += valid_rewards.sum(0)
-            self.episode_return += valid_rewards
-            done = (terminated | truncated).float()
-            tally.finished += (self.episode_return * done[:, None]).sum(0)
-            tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
-            tally.count += done.sum()
-            tally.diverged += info["diverged"].sum()
-            self.episode_return *= 1.0 - done[:, None]
+            obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
+            next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
+            self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
             obs = next_obs
+        self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))  # V(s_t) of every step in one pass
         return obs
+
+    def _act_step(self, obs: torch.Tensor, noise: torch.Tensor):
+        """One step's normalised observation and ``MOPPO.sample`` of it."""
+        obs_n = self.normalizer.normalize(obs)
+        return obs_n, *self.ppo.sample(obs_n, noise)
+
+    def _record_step(self, t: int, obs, obs_n, u, log_prob, rewards, terminated, truncated, info) -> None:
+        """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""
+        st, tally = self.storage, self.tally
+        valid = ~info["diverged"]
+        st.add(t, obs=obs_n, u=u, log_prob=log_prob, rewards=rewards, terminated=terminated,
+               truncated=truncated, valid=valid)
+        self.raw_obs[t] = obs
+        self.final_obs[t] = info["final_obs"]
+        valid_rewards = torch.where(valid[:, None], rewards, 0.0)
+        tally.reward_sum += valid_rewards.sum(0)
+        self.episode_return += valid_rewards
+        done = (terminated | truncated).float()
+        tally.finished += (self.episode_return * done[:, None]).sum(0)
+        tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
+        tally.count += done.sum()
+        tally.diverged += info["diverged"].sum()
+        self.episode_return *= 1.0 - done[:, None]
 
     def train_iteration(self) -> dict[str, Any]:
         if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:
