@@ -74,8 +74,10 @@ class TrainConfig:
     the distribution, the values and the loss stay float32, as do parameters and Adam. Halves
     the hidden activations' memory traffic and runs the base networks' matrix products on bf16
     tensor cores, at an 8-bit mantissa in the hidden activations. With every other speed flag
-    on, cheetah training 1.21x faster (MDH) and 1.92x (MDMLP) on an H200; one MDH seed learned
-    as well (docs/performance.md). A saved run is evaluated and searched in float32. CPU and GPU."""
+    on, cheetah training 1.21x faster (MDH) and 1.92x (MDMLP) on an H200, and the MDH 1.37x on
+    an H100 (the rollout's weights cast once); with ``collect_compile`` too, four cheetah MDH
+    seeds learned as well, one walker seed worse (docs/performance.md). A saved run is evaluated
+    and searched in float32. CPU and GPU."""
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
@@ -86,10 +88,11 @@ class TrainConfig:
     collect_compile: bool = False
     """Opt-in: run the rollout's per-step torch work through ``torch.compile``: the observation
     normaliser and the policy's sampling, the env's rewards, observations and resets after the
-    physics (``SimConfig.compile_step``), and the storage and tally writes. Fuses about 125
-    small kernels a control step into a few, which matters where they bound the captured
-    rollout (docs/performance.md). The first rollout compiles (seconds). CPU and GPU: Inductor
-    needs a C++ compiler on the CPU, Triton on the GPU."""
+    physics (``SimConfig.compile_step``), and the storage and tally writes. Inductor fuses their
+    small kernels, which bound the captured rollout: with every other speed flag on, the cheetah
+    MDH's collection 0.055 to 0.050 s and training 4.54e6 to 4.75e6 env steps/s on an H100
+    (docs/performance.md). The first rollout compiles (seconds). CPU and GPU: Inductor needs a
+    C++ compiler on the CPU, Triton on the GPU."""
     progress: bool = True
     """Show a progress bar."""
 
