@@ -745,3 +745,16 @@ if __name__ == "__main__":
         sys.stdout.write(markdown_tables())
     else:
         sys.exit("usage: python tests/test_reliability.py --table | --write")
+
+
+def test_compiled_collection_of_a_real_env_matches_plain(tmp_path):
+    """`collect_compile` reaches the trainer's own MuJoCo Warp env (`SimConfig.compile_step`),
+    and a rollout of it gives the plain rollout's storage."""
+    trainers = [Trainer(tiny_config(collect_compile=c), tmp_path / str(c)) for c in (False, True)]
+    assert [t.env.cfg.compile_step for t in trainers] == [False, True]
+    for trainer in trainers:
+        trainer.train_iteration()
+    plain, compiled = (t.storage for t in trainers)
+    for name in ("obs", "u", "log_prob", "values", "rewards"):
+        torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-4, atol=1e-4)
+    assert torch.equal(plain.terminated, compiled.terminated) and torch.equal(plain.valid, compiled.valid)
