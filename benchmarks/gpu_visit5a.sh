@@ -27,7 +27,7 @@ FLAGS[collect]="${FLAGS[bf16]} --collect-compile true"
 RUNS=""; E=/tmp/e2e_out; mkdir -p $E  # packed into one archive: a command brings back at most 8 files
 for seed in ${SEEDS:-0}; do
   for mode in ${E2E_MODES:-eager update both}; do
-    run=e2e_${mode}_s$seed; RUNS="$RUNS $run"
+    run=e2e_${mode}_s$seed${E2E_ROBOT:+_$E2E_ROBOT}; RUNS="$RUNS $run"  # the robot in the name: one machine may run both
     timeout -s TERM ${TRAIN_S:-120} python -m mocha_torch train ${E2E_ROBOT:-cheetah} --run-dir /tmp/$run --steps ${E2E_STEPS:-5e7} \
       --seed $seed --tf32 true ${FLAGS[$mode]} --progress false --eval-every 10 --checkpoint-every 1000 2>&1 | quiet \
       > $E/$run.log
