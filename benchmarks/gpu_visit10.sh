@@ -5,21 +5,18 @@
 #   ab:      the cheetah MDH's training stages with this code (compiled, bf16, collect_compile),
 #            then with the code before the change on the same machine (compiled, bf16; OLD,
 #            default .devstack/old, made by `git archive e71d82a mocha_torch envs | tar -x -C .devstack/old`);
-#   profile: the iteration with every flag, profiled, with the trace's kernel summary;
-#   bench:   the whole table, MDH and MDMLP, bf16 against collect_compile (ROBOT: cheetah);
-#   e2e:     learning runs with every flag (3e7 steps, SEEDS, default "0 1"), each searched.
+#   profile, bench, walker, e2e: gpu_visit9.sh's parts with every flag: the iteration profiled
+#            with the trace's kernel summary; the whole table, MDH and MDMLP, bf16 against
+#            collect_compile; learning runs (3e7 steps, SEEDS, default "0 1"), each searched.
 . "$(dirname "$0")/gpu_lib.sh"
 here=$(dirname "$0")
 for part in ${PARTS:-ab profile}; do
   case $part in
     ab) PARTS=bench VARIANTS=compiled,bf16,collect_compile ARCHS=mdh TAG=ab_new bash $here/gpu_visit7.sh | tail -4
         ( export PYTHONPATH=$PWD/${OLD:-.devstack/old}:$PYTHONPATH  # for this part only
-          python -c "import mocha_torch; print('the code before:', mocha_torch.__file__)"
+          (cd benchmarks && python -c "import mocha_torch; print('the code before:', mocha_torch.__file__)")  # as the scripts import it
           PARTS=bench VARIANTS=compiled,bf16 ARCHS=mdh TAG=ab_old bash $here/gpu_visit7.sh | tail -4 ) ;;
-    profile) PARTS=profile PROFILE_FLAGS="--compile --fused-adam --bf16 --collect-compile" TAG=collect \
-               bash $here/gpu_visit7.sh | grep "^==" ;;
-    bench) PARTS=bench VARIANTS=bf16,collect_compile TAG=collect bash $here/gpu_visit7.sh | tail -6 ;;
-    e2e) PARTS=e2e SEEDS="${SEEDS:-0 1}" E2E_MODES=collect E2E_STEPS=3e7 PARETO=1 TRAIN_S=${TRAIN_S:-150} \
-           PARETO_S=${PARETO_S:-150} bash $here/gpu_visit5a.sh | tail -9 ;;
+    *) PARTS=$part VARIANTS=bf16,collect_compile TAG=collect E2E_MODES=collect \
+         PROFILE_FLAGS="--compile --fused-adam --bf16 --collect-compile" bash $here/gpu_visit9.sh ;;
   esac
 done
