@@ -22,7 +22,7 @@ from mocha_torch.networks import (
     param_count,
     select_contexts,
 )
-from mocha_torch.networks.functional import layer_shapes, unflatten_base
+from mocha_torch.networks.functional import layer_shapes, linear, unflatten_base
 
 OBS, ACT, N_OBJ, DESIGN = 5, 3, 2, 4
 CTX = N_OBJ + DESIGN
@@ -136,9 +136,9 @@ def test_bf16_hidden_layers_match_a_hand_cast_computation(arch: str) -> None:
         if arch == "mdh":
             x = obs.to(bf)
             for w, b in params[:-1]:
-                x = F.silu(torch.baddbmm(b.to(bf).unsqueeze(-2), x, w.to(bf).mT))
+                x = F.silu(torch.bmm(x, w.to(bf).mT) + b.to(bf).unsqueeze(-2))
             weight, bias = params[-1]
-            expected = torch.baddbmm(bias.unsqueeze(-2), x.float(), weight.mT)
+            expected = torch.bmm(x.float(), weight.mT) + bias.unsqueeze(-2)
         else:
             x = torch.cat([obs, ctx.unsqueeze(1).expand(-1, 7, -1)], -1).to(bf)
             *hidden, last = [m for m in actor.net if isinstance(m, nn.Linear)]
@@ -162,6 +162,20 @@ def test_generated_base_matches_sequential() -> None:
         loc, _ = actor.dist_params(params, obs)
         for k in range(3):
             torch.testing.assert_close(loc[k], sequential_from(params, k)(obs[k])[:, :ACT])
+
+
+def test_linear_is_each_contexts_own_layer_in_the_products_dtype() -> None:
+    """``linear`` (``bmm`` then the bias) is ``F.linear`` per context; under bf16 autocast the
+    float32 bias joins in bf16, so a hidden layer's output stays bf16 as ``baddbmm``'s did."""
+    torch.manual_seed(3)
+    x, w, b = torch.randn(4, 6, 5), torch.randn(4, 3, 5), torch.randn(4, 3)
+    expected = torch.stack([F.linear(x[g], w[g], b[g]) for g in range(4)])
+    torch.testing.assert_close(linear(x, w, b), expected)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = linear(x, w, b)
+    assert y.dtype == torch.bfloat16
+    torch.testing.assert_close(y.float(), expected, atol=0.1, rtol=0.02)
+    assert not torch.equal(y.float(), expected)  # it did run in bf16
 
 
 def test_tanh_gaussian_log_prob_entropy_and_mode() -> None:

@@ -2,11 +2,11 @@
 
 A base network's parameters are a list of ``(weight [G, out, in], bias [G, out])`` pairs,
 one per layer, with a leading context dimension ``G`` (the same layout as ``nn.Linear``,
-batched). Applying it to ``obs [G, B, in]`` runs each layer as one ``torch.baddbmm``: a
-single batched matmul in which context ``g``'s ``B`` samples meet context ``g``'s weights.
-``baddbmm`` gives bitwise the same result as ``torch.func.vmap(F.linear)`` and is faster
-(one H200, G=1024, B=32, paper sizes: forward 0.46 vs 0.63 ms, forward+backward 2.41 vs
-2.48 ms), and it leaves no ``torch.func`` transform for ``torch.compile`` to trace.
+batched). Applying it to ``obs [G, B, in]`` runs each layer as one ``torch.bmm``: a single
+batched matmul in which context ``g``'s ``B`` samples meet context ``g``'s weights, then the
+bias. Batched matmuls were faster than ``torch.func.vmap(F.linear)`` (one H200, G=1024, B=32,
+paper sizes: forward 0.46 vs 0.63 ms, forward+backward 2.41 vs 2.48 ms, with ``baddbmm``),
+and they leave no ``torch.func`` transform for ``torch.compile`` to trace.
 """
 
 from __future__ import annotations
@@ -98,9 +98,20 @@ def apply_base(params: BaseParams, x: Tensor, hidden_dtype: torch.dtype = torch.
     *hidden, (weight, bias) = params
     with hidden_precision(x, hidden_dtype):
         for w, b in hidden:
-            # b [G, 1, out] broadcasts over B; w.mT is a view that BLAS reads transposed.
-            x = F.silu(torch.baddbmm(b.unsqueeze(-2), x, w.mT))
-    return torch.baddbmm(bias.unsqueeze(-2), x.float(), weight.mT)
+            x = F.silu(linear(x, w, b))
+    return linear(x.float(), weight, bias)
+
+
+def linear(x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
+    """``x [G, B, in] @ weight[g].T + bias[g]`` per context, the bias in the product's dtype.
+
+    ``bmm`` and then the bias, not ``baddbmm``: ``baddbmm`` first copies the broadcast bias into
+    its whole output (one activation-sized copy per layer), where the addition after the product
+    fuses into the next elementwise kernel under ``torch.compile`` (docs/performance.md).
+    ``weight.mT`` is a view that BLAS reads transposed.
+    """
+    y = torch.bmm(x, weight.mT)
+    return y + bias.unsqueeze(-2).to(y.dtype)
 
 
 def check_width(name: str, x: Tensor, expected: int) -> None:
