@@ -108,11 +108,12 @@ def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
 
 
 def test_compiled_collection_matches_plain(tmp_path):
-    """`collect_compile`: the rollout's acting and its storage and tally writes through
-    torch.compile give the plain rollout's storage and statistics, iteration after iteration."""
-    from torch._dynamo.utils import counters
+    """`collect_compile`: the rollout's acting, its storage and tally writes and its values' one
+    pass through torch.compile give the plain rollout's storage and statistics, iteration after
+    iteration."""
+    from torch._dynamo.eval_frame import _debug_get_cache_entry_list
 
-    graphs_before = counters["stats"]["unique_graphs"]
+    torch._dynamo.reset()  # so that the compiled code checked below is this test's
     trainers = [toy_trainer(tmp_path / str(c), collect_compile=c) for c in (False, True)]
     for _ in range(3):
         stats = [trainer.train_iteration() for trainer in trainers]
@@ -124,4 +125,5 @@ def test_compiled_collection_matches_plain(tmp_path):
         for key in ("episode_return", "reward_per_step", "episodes"):
             torch.testing.assert_close(stats[0][key], stats[1][key], rtol=1e-4, atol=1e-4, equal_nan=True)
     assert stats[0]["episodes"] > 0  # episodes ended, so the tallies were exercised
-    assert counters["stats"]["unique_graphs"] >= graphs_before + 2  # acting and recording compiled
+    for step in (Trainer._act_step, Trainer._record_step, Trainer._values_step):  # each one compiled
+        assert _debug_get_cache_entry_list(step.__code__), step.__name__

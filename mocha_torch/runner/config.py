@@ -88,7 +88,8 @@ class TrainConfig:
     collect_compile: bool = False
     """Opt-in: run the rollout's per-step torch work through ``torch.compile``: the observation
     normaliser and the policy's sampling, the env's rewards, observations and resets after the
-    physics (``SimConfig.compile_step``), and the storage and tally writes. Inductor fuses their
+    physics (``SimConfig.compile_step``), the storage and tally writes, and the critic's one pass
+    over the rollout (``MOPPO.rollout_values``; since the eleventh session). Inductor fuses their
     small kernels, which bound the captured rollout: with every other speed flag on, the cheetah
     MDH's collection 0.055 to 0.050 s and training 4.54e6 to 4.75e6 env steps/s on an H100
     (docs/performance.md). The first rollout compiles (seconds). CPU and GPU: Inductor needs a

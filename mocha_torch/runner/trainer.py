@@ -88,6 +88,7 @@ class Trainer:
         # (as a constant, then as a symbol once it changes).
         compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.collect_compile else (lambda fn: fn)
         self._act, self._record = compiled(self._act_step), compiled(self._record_step)
+        self._values = compiled(self._values_step)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
         self.obs: torch.Tensor | None = None
@@ -147,8 +148,12 @@ class Trainer:
             next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
             self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
             obs = next_obs
-        self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))  # V(s_t) of every step in one pass
+        self._values()
         return obs
+
+    def _values_step(self) -> None:
+        """V(s_t) of every step of the rollout, in one pass (``MOPPO.rollout_values``)."""
+        self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))
 
     def _act_step(self, obs: torch.Tensor, noise: torch.Tensor):
         """One step's normalised observation and ``MOPPO.sample`` of it."""
