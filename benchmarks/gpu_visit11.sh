@@ -3,7 +3,7 @@
 # instead of in `baddbmm`. PARTS, in this order:
 #   layout:  one minibatch step's network work, three arithmetics of the generated networks (LAYOUTS)
 #            (benchmarks/base_network_layout.py, bf16; FP32=1 float32 too);
-#   ab:      the cheetah MDH's training stages with this code and with the code before it
+#   ab:      gpu_visit10.sh's: the cheetah MDH's training stages with this code and with the code before it
 #            (OLD, default .devstack/old, made by `git archive 0c87f64 mocha_torch envs | tar -x -C .devstack/old`),
 #            one process each, same machine: throughput.py --variants AB_VARIANTS (default compiled,collect_compile);
 #   profile: gpu_visit10.sh's (the iteration with every flag, its kernel summary: profile_collect.*);
@@ -19,10 +19,8 @@ layout() { (cd benchmarks && timeout ${LAYOUT_S:-300} python base_network_layout
 for part in ${PARTS:-layout ab}; do
   case $part in
     layout) layout "" bf16; if [ "${FP32:-0}" = 1 ]; then layout --fp32 fp32; fi ;;
-    ab) PARTS=bench VARIANTS=${AB_VARIANTS:-compiled,collect_compile} ARCHS=mdh TAG=ab11_new bash $here/gpu_visit7.sh | tail -4
-        ( export PYTHONPATH=$PWD/${OLD:-.devstack/old}:$PYTHONPATH  # for this part only
-          (cd benchmarks && python -c "import mocha_torch; print('the code before:', mocha_torch.__file__)")
-          PARTS=bench VARIANTS=${AB_VARIANTS:-compiled,collect_compile} ARCHS=mdh TAG=ab11_old bash $here/gpu_visit7.sh | tail -4 ) ;;
+    ab) PARTS=ab AB_NEW=${AB_VARIANTS:-compiled,collect_compile} AB_OLD=${AB_VARIANTS:-compiled,collect_compile} \
+          AB_TAG=ab11 bash $here/gpu_visit10.sh ;;
     profile) PARTS=profile bash $here/gpu_visit10.sh | tail -30 ;;
     walker) TRAIN_S=${TRAIN_S:-240} PARTS=e2e E2E_ROBOT=walker E2E_MODES="${E2E_MODES:-collect compiled}" SEEDS="${SEEDS:-1}" E2E_STEPS=3e7 \
               PARETO=1 bash $here/gpu_visit5a.sh | tail -${TAIL:-12} ;;
