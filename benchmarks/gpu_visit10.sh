@@ -15,7 +15,9 @@ for part in ${PARTS:-ab profile}; do
   case $part in
     ab) PARTS=bench VARIANTS=${AB_NEW:-compiled,bf16,collect_compile} ARCHS=mdh TAG=${AB_TAG:-ab}_new bash $here/gpu_visit7.sh | tail -4
         ( export PYTHONPATH=$PWD/${OLD:-.devstack/old}:$PYTHONPATH  # for this part only
-          (cd benchmarks && python -c "import mocha_torch; print('the code before:', mocha_torch.__file__)")  # as the scripts import it
+          # as the scripts import it; stop if that is the checkout's (OLD not carried: twelfth session)
+          (cd benchmarks && python -c "import mocha_torch, sys; print('the code before:', mocha_torch.__file__); \
+sys.exit('/.devstack/' not in mocha_torch.__file__)") || { echo "OLD (${OLD:-.devstack/old}) is not what imports: carry it"; exit 1; }
           PARTS=bench VARIANTS=${AB_OLD:-compiled,bf16} ARCHS=mdh TAG=${AB_TAG:-ab}_old bash $here/gpu_visit7.sh | tail -4 ) ;;
     *) PARTS=$part VARIANTS=bf16,collect_compile TAG=collect E2E_MODES=collect \
          PROFILE_FLAGS="--compile --fused-adam --bf16 --collect-compile" bash $here/gpu_visit9.sh ;;

@@ -4,7 +4,7 @@
 # one (same steps? time per rollout), then end to end: cheetah (or E2E_ROBOT) MDH trainings of
 # the same length with TF32, eager, with the captured update, and with both graphs (E2E_MODES),
 # one per seed of SEEDS (mode compiled: both graphs and ppo.compile; fused: and ppo.fused_adam;
-# bf16: and bf16; collect: and collect_compile); PARETO=1 also searches each run's Design Pareto front (the default
+# bf16: and bf16; collect: and collect_compile; nobf16: collect without bf16); PARETO=1 also searches each run's Design Pareto front (the default
 # search, search seed 0), for benchmarks/learning_check.py. Their files come back in
 # e2e.tar.gz. PARTS: check, collect, profile (profile_iteration.py of the captured iteration),
 # e2e; ROBOTS: the robots of the rollout check.
@@ -23,7 +23,7 @@ case " ${PARTS:-check collect e2e} " in *" e2e "*) ;; *) exit 0 ;; esac
 BOTH="--ppo.cuda-graph true --collect-cuda-graph true"
 declare -A FLAGS=([eager]="" [update]="--ppo.cuda-graph true" [both]="$BOTH" [compiled]="$BOTH --ppo.compile true")
 FLAGS[fused]="${FLAGS[compiled]} --ppo.fused-adam true"; FLAGS[bf16]="${FLAGS[fused]} --bf16 true"
-FLAGS[collect]="${FLAGS[bf16]} --collect-compile true"
+FLAGS[collect]="${FLAGS[bf16]} --collect-compile true"; FLAGS[nobf16]="${FLAGS[fused]} --collect-compile true"
 RUNS=""; E=/tmp/e2e_out; mkdir -p $E  # packed into one archive: a command brings back at most 8 files
 for seed in ${SEEDS:-0}; do
   for mode in ${E2E_MODES:-eager update both}; do

@@ -295,6 +295,7 @@ def cmd_gallery(args) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     from envs import ROBOTS
+    from mocha_torch.runner.config import PRESETS
 
     parser = argparse.ArgumentParser(prog="mocha-torch", description="Multi-objective robot co-design with hypernetworks.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -303,7 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
                            description="Train a Multi-Objective Design Hypernetwork with MO-PPO. Later sources "
                                        "override earlier ones: defaults < preset < --config file < options.")
     train.add_argument("robot", choices=sorted(ROBOTS))
-    train.add_argument("--preset", choices=["gpu", "cpu"], help="size preset (default: gpu if torch sees a GPU, else cpu)")
+    train.add_argument("--preset", choices=list(PRESETS), help="gpu: the paper's sizes; gpu-fast: the same with every "
+                       "speed flag that passed the robot's learning check (docs/training.md); cpu: small sizes "
+                       "(default: gpu if torch sees a GPU, else cpu)")
     train.add_argument("--config", help="JSON file of config fields (nested groups or dotted keys)")
     train.add_argument("--run-dir", help="where checkpoints, config.json and TensorBoard logs go "
                                          "(default runs/ROBOT-ARCH-seedSEED)")

@@ -141,7 +141,7 @@ def _one_entry_front() -> str:
 CASES: list[Case] = [
     # --- mocha-torch train -------------------------------------------------------------------
     cli(T, "train ant", "exit 2", "invalid choice: 'ant'", "choose from 'cheetah', 'walker'"),
-    cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'gpu', 'cpu'"),
+    cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'gpu', 'gpu-fast', 'cpu'"),
     cli(T, "train cheetah --desings 8", "exit 2", "unrecognized arguments: --desings 8", "did you mean --designs?"),
     cli(T, "train cheetah --designs abc", "exit 1", "config field 'designs' expects an integer (like 32), got 'abc'",
         "expects an integer"),

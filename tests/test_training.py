@@ -7,7 +7,7 @@ import torch
 
 from mocha_torch.runner import Trainer, load_run
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint
-from mocha_torch.runner.config import build_config
+from mocha_torch.runner.config import build_config, resolve
 from toy_env import ToyEnv
 
 
@@ -93,6 +93,22 @@ def test_checkpoint_contents_and_config_file(tmp_path):
     assert (tmp_path / "run" / "curves.png").stat().st_size > 1000
     with pytest.raises(CheckpointError, match="arch='mdh', not 'mlp'"):
         load_checkpoint(tmp_path / "run" / "checkpoint.pt", arch="mlp")
+
+
+def test_presets_sit_between_the_robots_settings_and_the_options():
+    def speed(c):
+        return [c.tf32, c.ppo.cuda_graph, c.collect_cuda_graph, c.ppo.compile, c.ppo.fused_adam, c.collect_compile]
+
+    cheetah = resolve("cheetah", "gpu-fast", {}, {}, cuda_available=False)
+    assert speed(cheetah) == [True] * 6 and cheetah.bf16
+    assert cheetah.device == "cuda"  # a preset named decides, not the machine
+    walker = resolve("walker", "gpu-fast", {"ppo.minibatches": 8}, {}, cuda_available=False)
+    assert speed(walker) == [True] * 6
+    assert not walker.bf16  # the preset's exception for the walker
+    assert walker.ppo.minibatches == 8 and walker.ppo.gamma == 0.995  # the file's field, the walker's discount
+    assert resolve("walker", "gpu-fast", {}, {"bf16": True}, cuda_available=False).bf16  # options win
+    plain = resolve("walker", None, {}, {}, cuda_available=False)
+    assert plain.device == "cpu" and not (plain.tf32 or plain.bf16 or plain.ppo.compile)
 
 
 def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):

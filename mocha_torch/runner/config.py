@@ -75,9 +75,10 @@ class TrainConfig:
     the hidden activations' memory traffic and runs the base networks' matrix products on bf16
     tensor cores, at an 8-bit mantissa in the hidden activations. With every other speed flag
     on, cheetah training 1.21x faster (MDH) and 1.92x (MDMLP) on an H200, and the MDH 1.37x on
-    an H100 (the rollout's weights cast once); with ``collect_compile`` too, four cheetah MDH
-    seeds learned as well, one walker seed worse (docs/performance.md). A saved run is evaluated
-    and searched in float32. CPU and GPU."""
+    an H100 (the rollout's weights cast once); with ``collect_compile`` too (the ``gpu-fast``
+    preset of the cheetah), six cheetah MDH seeds learned as well, but three walker seeds had lower
+    fronts, and a walker seed without bf16 did not (docs/performance.md). A saved run is evaluated and
+    searched in float32. CPU and GPU."""
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
     from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
@@ -91,9 +92,9 @@ class TrainConfig:
     physics (``SimConfig.compile_step``), the storage and tally writes, and the critic's one pass
     over the rollout (``MOPPO.rollout_values``; since the eleventh session). Inductor fuses their
     small kernels, which bound the captured rollout: with every other speed flag on, the cheetah
-    MDH's collection 0.055 to 0.050 s and training 4.54e6 to 4.75e6 env steps/s on an H100
-    (docs/performance.md). The first rollout compiles (seconds). CPU and GPU: Inductor needs a
-    C++ compiler on the CPU, Triton on the GPU."""
+    MDH's collection 0.055 to 0.050 s and training 4.54e6 to 4.75e6 env steps/s on an H100, and
+    5.23e6 since the bias follows the product (docs/performance.md). The first rollout compiles
+    (seconds). CPU and GPU: Inductor needs a C++ compiler on the CPU, Triton on the GPU."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -169,6 +170,11 @@ def robot_defaults(robot: str) -> dict[str, Any]:
 
 PRESETS: dict[str, dict[str, Any]] = {
     "gpu": {},
+    # The gpu preset with every speed flag that passed the robot's learning check (PRESET_EXCEPTIONS):
+    # cheetah MDH 5.23e6 env steps/s on an H100, its fronts not lower than the compiled path's over
+    # six seeds (docs/performance.md).
+    "gpu-fast": {"tf32": True, "ppo.cuda_graph": True, "collect_cuda_graph": True, "ppo.compile": True,
+                 "ppo.fused_adam": True, "bf16": True, "collect_compile": True},
     # Small enough to learn visibly on a 2-core CPU in a few minutes.
     "cpu": {
         "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32,
@@ -176,6 +182,13 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eval_partitions": 2, "eval_steps": 200, "ppo.minibatches": 2, "ppo.learning_rate": 1e-3,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (64, 64),
     },
+}
+
+# What a preset leaves off for one robot, applied over the preset.
+PRESET_EXCEPTIONS: dict[tuple[str, str], dict[str, Any]] = {
+    # bf16 lowered the walker's fronts on every seed tried (-3.6% on the two paired seeds); the
+    # other flags without it did not (one seed; docs/performance.md).
+    ("gpu-fast", "walker"): {"bf16": False},
 }
 
 
@@ -317,7 +330,8 @@ def resolve(robot: str, preset: str | None, file_overrides: dict[str, Any], cli_
     if file_overrides.get("robot", robot) != robot:
         raise ValueError(f"the config file is for robot {file_overrides['robot']!r} but the command line asks for "
                          f"{robot!r}; drop \"robot\" from the file or train {file_overrides['robot']}")
-    merged = {"robot": robot, **robot_defaults(robot), **PRESETS[preset], **file_overrides, **cli_overrides}
+    merged = {"robot": robot, **robot_defaults(robot), **PRESETS[preset], **PRESET_EXCEPTIONS.get((preset, robot), {}),
+              **file_overrides, **cli_overrides}
     return build_config(merged)
 
 
