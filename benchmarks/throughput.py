@@ -7,7 +7,7 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile]
+                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile,nobf16]
                                   [--archs mdh,mlp]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
@@ -18,7 +18,8 @@ captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU 
 `compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`), `fused`
 (`compiled` with the fused Adam, `ppo.fused_adam`), `bf16` (`fused` with the networks' hidden
 layers in bf16, `bf16`) and `collect_compile` (`bf16` with the rollout's per-step torch work
-through torch.compile, `collect_compile`). Keys of a
+through torch.compile, `collect_compile`: every flag, the cheetah's `gpu-fast` preset) and `nobf16`
+(`collect_compile` without bf16: the walker's `gpu-fast`). Keys of a
 variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
@@ -111,7 +112,8 @@ _COMPILED = {**_GRAPHS, "ppo.compile": True}
 _FUSED = {**_COMPILED, "ppo.fused_adam": True}
 _BF16 = {**_FUSED, "bf16": True}
 VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
-            "bf16": _BF16, "collect_compile": {**_BF16, "collect_compile": True}}
+            "bf16": _BF16, "collect_compile": {**_BF16, "collect_compile": True},
+            "nobf16": {**_FUSED, "collect_compile": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
