@@ -19,7 +19,7 @@ def _parse_vector(text: str, name: str) -> list[float]:
         raise SystemExit(f"error: --{name} must be comma-separated numbers, e.g. 0.1,0.2,0.3,0.4,0.5,0.6; got {text!r}")
 
 
-def _check_device(device: str | None) -> None:
+def _check_device(device: str | None, fix: str = "use --device cpu") -> None:
     """Refuse a `--device` that torch cannot use here, before anything is built."""
     import torch
 
@@ -29,7 +29,7 @@ def _check_device(device: str | None) -> None:
         raise SystemExit(f"error: --device {device} is not supported; use --device cpu or --device cuda")
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise SystemExit(f"error: --device {device} was asked for but torch sees no GPU (CPU-only torch build or "
-                         f"no driver); use --device cpu")
+                         f"no driver); {fix}")
 
 
 def _check_writable(directory: Path, option: str) -> None:
@@ -99,7 +99,9 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
     else:
         file_overrides = load_config_file(args.config) if args.config else {}
         cfg = resolve(args.robot, args.preset, file_overrides, overrides, torch.cuda.is_available())
-        _check_device(cfg.device)
+        gpu_preset = args.preset not in (None, "cpu") and "device" not in {**file_overrides, **overrides}
+        _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if gpu_preset
+                      else "use --device cpu")
         run_dir = Path(args.run_dir or f"runs/{cfg.robot}-{cfg.arch}-seed{cfg.seed}")
         if (run_dir / "checkpoint.pt").exists():
             raise SystemExit(f"error: {run_dir} already holds a run; continue it with --resume {run_dir} "

@@ -285,6 +285,8 @@ CASES: list[Case] = [
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),
+    cli("device", "train cheetah --preset gpu-fast", "exit 1", "torch sees no GPU", "--preset gpu-fast is for a GPU: "
+        "use --preset cpu", gpu_less=True),
     cli("device", "pareto {run} --device cuda", "exit 1", "torch sees no GPU", "use --device cpu", gpu_less=True),
     cli("device", "generalist {run} --device cuda", "exit 1", "torch sees no GPU", "use --device cpu", gpu_less=True),
     cli("device", f"evaluate {{run}} --design {D6} --tradeoff {W3} --device cuda", "exit 1", "torch sees no GPU",
