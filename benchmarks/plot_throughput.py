@@ -1,6 +1,8 @@
 """Plot throughput against world count from `benchmarks/throughput.py --json` files.
 
   python benchmarks/plot_throughput.py docs/results/throughput_env_h200.json -o docs/results/throughput_vs_worlds.png
+
+Each stage is drawn once per variant in the files (`--variants` of throughput.py).
 """
 
 import argparse
@@ -20,19 +22,22 @@ def main() -> None:
     parser.add_argument("-o", "--output", required=True)
     args = parser.parse_args()
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ax.set_prop_cycle(color=plt.get_cmap("tab20").colors)  # more lines than the default cycle's 10 colours
     for path in args.results:
         result = json.loads(Path(path).read_text())
         card = result["system"].get("card", result["system"]["device"])
         for robot in sorted({r["robot"] for r in result["rows"]}):
             rows = sorted((r for r in result["rows"] if r["robot"] == robot), key=lambda r: r["worlds"])
-            for key, label in STAGES.items():
-                points = [(r["worlds"], r[key]) for r in rows if key in r]
-                if points:
-                    ax.plot(*zip(*points), marker="o", label=f"{robot} {label} ({card})")
+            for stage, label in STAGES.items():
+                # a variant's keys end in _VARIANT (throughput.py --variants); fp32's have no suffix
+                for key in sorted({k for r in rows for k in r if k == stage or k.startswith(stage + "_")}):
+                    variant = key[len(stage) + 1:]
+                    points = [(r["worlds"], r[key]) for r in rows if key in r]
+                    ax.plot(*zip(*points), marker="o", label=f"{robot} {label}{', ' + variant if variant else ''} ({card})")
     ax.set_xscale("log", base=2), ax.set_yscale("log")
     ax.set_xlabel("worlds"), ax.set_ylabel("control steps per second")
-    ax.legend(fontsize=7), fig.tight_layout(), fig.savefig(args.output)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5)), fig.tight_layout(), fig.savefig(args.output)
     print(f"wrote {args.output}")
 
 
