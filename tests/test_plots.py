@@ -128,3 +128,18 @@ def test_learning_check_names_bad_runs(tmp_path):
     assert "given twice" in learning_check(f"a:0={run}", f"a:0={run}").stderr
     assert "--baseline 'x'" in learning_check(f"a:0={run}", "--baseline", "x").stderr
     assert "mocha-torch pareto" in learning_check(f"a:0={tmp_path}").stderr
+
+
+def test_throughput_plot_draws_each_stage_of_each_variant(tmp_path):
+    rows = [{"robot": "cheetah", "worlds": 4096, "physics_steps_per_s": 1e6, "train_mdh_steps_per_s": 2e5,
+             "train_mdh_collect_s": 0.5},  # seconds, not a stage: not drawn
+            {"robot": "cheetah", "worlds": 16384, "physics_steps_per_s": 3e6, "train_mdh_steps_per_s_bf16": 5e5}]
+    result = tmp_path / "t.json"
+    result.write_text(json.dumps({"system": {"device": "cuda", "card": "H100"}, "rows": rows}))
+    done = subprocess.run([sys.executable, str(ROOT / "benchmarks/plot_throughput.py"), result, "-o", tmp_path / "t.png"],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[:3] == ["cheetah (a) physics (H100): 4096 worlds 1e+06, 16384 worlds 3e+06",
+                                            "cheetah (d) training, MDH (H100): 4096 worlds 2e+05",
+                                            "cheetah (d) training, MDH, bf16 (H100): 16384 worlds 5e+05"]
+    assert (tmp_path / "t.png").stat().st_size > 1000
