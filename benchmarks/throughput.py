@@ -7,7 +7,7 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile,nobf16]
+                                  [--stages env,train] [--preset gpu|gpu-fast|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile,nobf16]
                                   [--archs mdh,mlp]
 
 Training stages use the preset's configuration (the paper's network sizes for gpu) with the
