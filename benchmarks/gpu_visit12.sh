@@ -2,7 +2,7 @@
 # GPU visit 12 (issue 5): what the twelfth session left open with the `gpu-fast` preset. PARTS, in order:
 #   walker: the walker's table with this code, (a) to (d), the compiled path, every flag but bf16
 #           (the walker's gpu-fast) and every flag (throughput.py --variants compiled,nobf16,collect_compile);
-#   seeds:  the walker's learning check of its gpu-fast (gpu_visit5a.sh's e2e, mode nobf16, SEEDS
+#   seeds:  the walker's learning check of its gpu-fast (gpu_visit11.sh's walker part, mode nobf16, SEEDS
 #           default "0 1", 3e7 steps, each run searched; compare with docs/results/e2e12_h100);
 #   budget: the paper's budget, 3e9 cheetah steps with --preset gpu-fast, quick evaluation every 500
 #           iterations; SIGTERM at BUDGET_S (default 570 s) checkpoints it, and calling the part
@@ -11,14 +11,13 @@
 . "$(dirname "$0")/gpu_lib.sh"
 here=$(dirname "$0")
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee $OUT/card.txt
-table() {  # ROBOT VARIANTS
-  timeout ${BENCH_S:-400} python benchmarks/throughput.py --robot $1 --worlds 16384 --repeats 3 --stages env,train \
-    --variants $2 --archs mdh --json $OUT/throughput12_$1.json 2>&1 | quiet | tee $OUT/throughput12_$1.log | tail -4; }
+table() {  # ROBOT VARIANTS: gpu_visit7.sh's bench with the env stages too
+  ROBOT=$1 VARIANTS=$2 PARTS=bench ARCHS=mdh STAGES=env,train TAG=table12 BENCH_S=${BENCH_S:-400} \
+    bash $here/gpu_visit7.sh | tail -4; }
 for part in ${PARTS:-walker seeds}; do
   case $part in
     walker) table walker compiled,nobf16,collect_compile ;;
-    seeds) TRAIN_S=${TRAIN_S:-240} PARTS=e2e E2E_ROBOT=walker E2E_MODES=nobf16 SEEDS="${SEEDS:-0 1}" E2E_STEPS=3e7 \
-             PARETO=1 bash $here/gpu_visit5a.sh | tail -12 ;;
+    seeds) PARTS=walker E2E_MODES=nobf16 SEEDS="${SEEDS:-0 1}" bash $here/gpu_visit11.sh ;;
     budget) run=/tmp/budget_cheetah
             new="--preset gpu-fast --run-dir $run --eval-every 500 --checkpoint-every 500"  # a resumed run keeps them
             if [ -f $run/checkpoint.pt ]; then new="--resume $run"; fi

@@ -40,7 +40,7 @@ import torch
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
 from mocha_torch.networks import ARCHITECTURES
-from mocha_torch.runner.config import resolve
+from mocha_torch.runner.config import PRESET_EXCEPTIONS, PRESETS, resolve
 from mocha_torch.system import device_name, versions
 
 
@@ -112,8 +112,8 @@ _COMPILED = {**_GRAPHS, "ppo.compile": True}
 _FUSED = {**_COMPILED, "ppo.fused_adam": True}
 _BF16 = {**_FUSED, "bf16": True}
 VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
-            "bf16": _BF16, "collect_compile": {**_BF16, "collect_compile": True},
-            "nobf16": {**_FUSED, "collect_compile": True}}
+            "bf16": _BF16, "collect_compile": PRESETS["gpu-fast"],  # _BF16 and collect_compile
+            "nobf16": {**PRESETS["gpu-fast"], **PRESET_EXCEPTIONS["gpu-fast", "walker"]}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 

@@ -99,8 +99,9 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
     else:
         file_overrides = load_config_file(args.config) if args.config else {}
         cfg = resolve(args.robot, args.preset, file_overrides, overrides, torch.cuda.is_available())
-        gpu_preset = args.preset not in (None, "cpu") and "device" not in {**file_overrides, **overrides}
-        _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if gpu_preset
+        # a GPU device that no file or option asked for came from the preset named
+        from_preset = "device" not in {**file_overrides, **overrides}
+        _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if from_preset
                       else "use --device cpu")
         run_dir = Path(args.run_dir or f"runs/{cfg.robot}-{cfg.arch}-seed{cfg.seed}")
         if (run_dir / "checkpoint.pt").exists():
