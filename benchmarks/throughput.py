@@ -7,24 +7,22 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset gpu|gpu-fast|cpu] [--variants fp32,tf32,graphs,compiled,fused,bf16,collect_compile,nobf16]
+                                  [--stages env,train] [--preset paper|paper-fast|cpu] [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
                                   [--archs mdh,mlp]
 
-Training stages use the preset's configuration (the paper's network sizes for gpu) with the
+Training stages use the preset's configuration (MOCHA's recipe for paper) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
 `--variants` times the training stages in several configurations in one process, so their ratios
 are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
 captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only) and
 `compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`), `fused`
-(`compiled` with the fused Adam, `ppo.fused_adam`), `bf16` (`fused` with the networks' hidden
-layers in bf16, `bf16`) and `collect_compile` (`bf16` with the rollout's per-step torch work
-through torch.compile, `collect_compile`: every flag, the cheetah's `gpu-fast` preset) and `nobf16`
-(`collect_compile` without bf16: the walker's `gpu-fast`). Keys of a
+(`compiled` with the fused Adam, `ppo.fused_adam`), `fast` (the `paper-fast` preset's flags: the
+captured, compiled rollout and update with the fused Adam, in float32) and `fast_tf32_bf16`
+(`fast` with TF32 matmuls and the networks' hidden layers in bf16). Keys of a
 variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
 are those of the last variant given.
 
-Every figure is a median over repeats (the collect and learn seconds too, since the ninth
-session; before, those were the last repeat's), timed with device synchronisation after a warm-up.
+Every figure is a median over repeats, timed with device synchronisation after a warm-up.
 Steps are control steps of every world (a walker control step is two physics steps).
 """
 
@@ -40,7 +38,7 @@ import torch
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
 from mocha_torch.networks import ARCHITECTURES
-from mocha_torch.runner.config import PRESET_EXCEPTIONS, PRESETS, resolve
+from mocha_torch.runner.config import PRESETS, resolve
 from mocha_torch.system import device_name, versions
 
 
@@ -110,10 +108,8 @@ def memory_gib(device: torch.device) -> float:
 _GRAPHS = {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}
 _COMPILED = {**_GRAPHS, "ppo.compile": True}
 _FUSED = {**_COMPILED, "ppo.fused_adam": True}
-_BF16 = {**_FUSED, "bf16": True}
 VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
-            "bf16": _BF16, "collect_compile": PRESETS["gpu-fast"],  # _BF16 and collect_compile
-            "nobf16": {**PRESETS["gpu-fast"], **PRESET_EXCEPTIONS["gpu-fast", "walker"]}}
+            "fast": PRESETS["paper-fast"], "fast_tf32_bf16": {**PRESETS["paper-fast"], "tf32": True, "bf16": True}}
 """The training configurations `--variants` picks from: config overrides of the preset."""
 
 
@@ -136,7 +132,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
         per_context = probe.designs * probe.tradeoffs
         trials = max(1, worlds // per_context)
         cfg = resolve(robot, preset, {}, {"device": str(device), "arch": arch, "trials": trials, "progress": False,
-                                          "eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
+                                          "eval_every": 0, "mocha_eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
         if device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
         with tempfile.TemporaryDirectory() as run_dir:
@@ -187,7 +183,7 @@ def main() -> None:
     parser.add_argument("--nconmax", type=int, help="contacts per world (default: the worst case)")
     parser.add_argument("--njmax", type=int, help="constraint rows per world (default: the worst case)")
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d)")
-    parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
+    parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
                         f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
     parser.add_argument("--archs", default="mdh,mlp", help="comma-separated architectures of the training "
@@ -207,7 +203,7 @@ def main() -> None:
     archs = tuple(args.archs.split(","))
     if set(archs) - set(ARCHITECTURES):
         parser.error(f"--archs takes {', '.join(ARCHITECTURES)}, got {args.archs!r}")
-    preset = args.preset or ("gpu" if gpu else "cpu")
+    preset = args.preset or ("paper" if gpu else "cpu")
     for variant in variants:  # refused by the config's own checks (graphs on the CPU) before anything runs
         try:
             resolve(robots[0], preset, {}, {"device": str(device), **VARIANTS[variant]}, gpu)

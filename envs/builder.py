@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import lru_cache
 
 import mujoco
@@ -36,40 +35,38 @@ def check_design(robot: ParametricRobot, design) -> np.ndarray:
 
 
 def _add_links(robot: ParametricRobot, spec: mujoco.MjSpec, scales: np.ndarray, density: float):
-    """Attach the scaled links to the base; parents precede children in `robot.links`."""
+    """Attach the scaled links and tips to the base; parents precede children in `robot.links`."""
     scale_of = {"torso": 1.0}
+    link_default = spec.find_default(robot.link_class) if robot.link_class else None
     for link, s in zip(robot.links, scales):
-        s_parent = scale_of[link.parent]
-        jpos = np.asarray(link.joint.pos)
-        # The child's anchor, a point of the parent's frame, moves with the parent's scale;
-        # the child's own frame is scaled about that anchor.
-        pos = s_parent * (np.asarray(link.pos) + jpos) - s * jpos
+        # The link's anchor is a point of its parent's frame and moves with the parent's scale.
+        pos = scale_of[link.parent] * np.asarray(link.pos)
         body = spec.body(link.parent).add_body(name=link.name, pos=pos.tolist())
-        joint = body.add_joint(
-            name=link.joint.name,
-            type=mujoco.mjtJoint.mjJNT_HINGE,
-            pos=(s * jpos).tolist(),
-            range=list(link.joint.range_deg),
-        )
-        for attr in ("stiffness", "damping"):  # MuJoCo's polynomial coefficients: linear term only
-            if getattr(link.joint, attr) is not None:
-                setattr(joint, attr, [getattr(link.joint, attr), 0.0, 0.0])
+        defaults = {} if link_default is None else {"default": link_default}
+        body.add_joint(name=link.joint.name, type=mujoco.mjtJoint.mjJNT_HINGE,
+                       range=list(link.joint.range_deg), **defaults)
         g = link.geom
         geom = body.add_geom(
             name=link.name,
             type=mujoco.mjtGeom.mjGEOM_CAPSULE,
             size=[g.radius, s * g.half_length, 0.0],
             pos=(s * np.asarray(g.pos)).tolist(),
+            **defaults,
         )
         if g.euler_deg is not None:
             geom.quat = y_rotation_quat(g.euler_deg[1])
         elif g.zaxis is not None:
             geom.quat = _zaxis_quat(g.zaxis)
+        for site in link.sites:
+            body.add_site(name=site.name, pos=list(site.pos))
         spec.add_actuator(
             name=link.name, target=link.joint.name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
             gear=[link.gear, 0, 0, 0, 0, 0],
         )
         scale_of[link.name] = s
+    for tip in robot.tips:
+        body = spec.body(tip.parent).add_body(name=tip.name, pos=(scale_of[tip.parent] * np.asarray(tip.pos)).tolist())
+        body.add_site(name=tip.site)
     for geom in spec.geoms:
         geom.density = density
 
@@ -118,48 +115,20 @@ def compile_design(robot: ParametricRobot, design) -> mujoco.MjModel:
     return mujoco.MjModel.from_xml_string(build_spec(robot, design).to_xml())
 
 
-def lowest_point(model: mujoco.MjModel, qpos: np.ndarray) -> float:
-    """Lowest world z over the robot's capsules at configuration `qpos`."""
+def start_qpos(robot: ParametricRobot, model: mujoco.MjModel) -> np.ndarray:
+    """The design's start `[nq]`: joints at `qpos0`, the root lifted so that the lowest of the
+    robot's start sites is `start_clearance` above the floor (the same start every episode)."""
     data = mujoco.MjData(model)
-    data.qpos[:] = qpos
+    data.qpos[:] = model.qpos0
     mujoco.mj_kinematics(model, data)
-    capsules = model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
-    axis_z = np.abs(data.geom_xmat[capsules].reshape(-1, 3, 3)[:, 2, 2])
-    radius, half_length = model.geom_size[capsules, 0], model.geom_size[capsules, 1]
-    return float(np.min(data.geom_xpos[capsules, 2] - axis_z * half_length - radius))
-
-
-@dataclass(frozen=True)
-class StartState:
-    """Where a design starts: standing just above the floor."""
-
-    qpos: np.ndarray  # [nq]: rootz lifted, everything else at the model's qpos0
-    stand_height: float  # torso centre above the lowest point, legs as built
-    stand_ratio: float  # stand_height over the original robot's
-
-
-@lru_cache(maxsize=None)
-def _original_start(robot: ParametricRobot) -> tuple[float, float]:
-    """The original robot's (clearance above the floor, stand height) at its start."""
-    model = compile_design(robot, robot.original_design())
+    lowest = min(float(data.site(name).xpos[2]) for name in robot.start_sites)
     qpos = model.qpos0.copy()
-    lowest = lowest_point(model, qpos)
-    return robot.start_rootz + lowest, robot.torso_z0 - lowest
-
-
-def start_state(robot: ParametricRobot, model: mujoco.MjModel) -> StartState:
-    """The design's start: the original robot's clearance above the floor, whatever its legs."""
-    clearance, original_height = _original_start(robot)
-    qpos = model.qpos0.copy()
-    lowest = lowest_point(model, qpos)
-    qpos[1] = clearance - lowest
-    height = robot.torso_z0 - lowest
-    return StartState(qpos=qpos, stand_height=height, stand_ratio=height / original_height)
+    qpos[1] += robot.start_clearance - lowest
+    return qpos
 
 
 def design_mjcf(robot: ParametricRobot, design) -> str:
     """MJCF text of one design, with its start state as keyframe "start"."""
     spec = build_spec(robot, design)
-    start = start_state(robot, compile_design(robot, design))
-    spec.add_key(name="start", qpos=start.qpos.tolist())
+    spec.add_key(name="start", qpos=start_qpos(robot, compile_design(robot, design)).tolist())
     return spec.to_xml()

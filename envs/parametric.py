@@ -2,11 +2,10 @@
 
 A robot is a fixed base (world, floor, torso, root joints, options) plus a chain of scalable
 links. Design `d in [0, 1]^n` maps to per-link length scales `s = 0.5 + 1.5 d`; `d = 1/3` is
-the original robot. A link is scaled about its own proximal joint anchor: every position in
-its frame (geom positions, its joint anchor, its children's anchors) and its capsule's
-half-length are multiplied by its scale, and each child is placed so that the child's
-anchor lands on the scaled point. Masses follow the geometry at one density for every
-design.
+the original robot. Scaling a link by `s` multiplies its capsule's position and half-length
+and the positions of its child bodies (the next joint anchors, or a tip body) by `s`; its own
+body position and its sites stay as they are (MOCHA's `change_link_length`, docs/fidelity.md).
+Masses follow the geometry at one density for every design.
 """
 
 from __future__ import annotations
@@ -29,13 +28,10 @@ def design_to_scales(design: np.ndarray | torch.Tensor):
 
 @dataclass(frozen=True)
 class Joint:
-    """A hinge joint about y; `None` fields take the robot's joint defaults."""
+    """A hinge joint at its body's origin; axis, damping and the rest come from the robot's defaults."""
 
     name: str
     range_deg: tuple[float, float]
-    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    stiffness: float | None = None
-    damping: float | None = None
 
 
 @dataclass(frozen=True)
@@ -50,6 +46,14 @@ class Capsule:
 
 
 @dataclass(frozen=True)
+class Site:
+    """A named point of a body's frame (a foot sole, a head tip); not scaled with its body."""
+
+    name: str
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class Link:
     """A scalable body: one capsule, one actuated hinge, placed at `pos` in its parent's frame."""
 
@@ -59,6 +63,17 @@ class Link:
     joint: Joint
     geom: Capsule
     gear: float
+    sites: tuple[Site, ...] = ()
+
+
+@dataclass(frozen=True)
+class Tip:
+    """A massless body at the end of a link, holding one site (a toe); its position scales with the link."""
+
+    name: str
+    parent: str
+    pos: tuple[float, float, float]
+    site: str
 
 
 @dataclass(frozen=True)
@@ -68,9 +83,9 @@ class StepContext:
     qpos_before: torch.Tensor  # [N, nq]
     qpos: torch.Tensor  # [N, nq]
     action: torch.Tensor  # [N, nu], as applied to the motors
+    qfrc_actuator: torch.Tensor  # [N, nv], the actuators' joint forces during the step
+    site_z: torch.Tensor  # [N, len(robot.sites)]: heights from the step's forward pass (its start state)
     dt: float  # control step in seconds
-    torso_z: torch.Tensor  # [N], torso height in the world frame
-    stand_ratio: torch.Tensor  # [N], the design's standing height over the original's
 
 
 @dataclass(frozen=True)
@@ -81,15 +96,18 @@ class ParametricRobot:
     links: tuple[Link, ...]  # the design dimensions, in order
     build_base: Callable[[], mujoco.MjSpec]  # world, floor, torso body named "torso", root joints
     objective_names: tuple[str, ...]
-    rewards: Callable[[StepContext], torch.Tensor]  # -> [N, n_obj], alive term included
+    rewards: Callable[[StepContext], torch.Tensor]  # -> [N, n_obj], shared terms included
     terminated: Callable[[StepContext], torch.Tensor]  # -> [N] bool
-    action_transform: Callable[[torch.Tensor], torch.Tensor]  # policy action in [-1,1] -> ctrl
-    control_substeps: int  # physics steps per control step
-    start_rootz: float  # the original robot's start height (qpos[1]); sets every design's clearance
-    torso_z0: float  # torso body height in the model frame (added to qpos[1])
-    total_mass: float | None = None  # original robot's mass; sets the density of every design
+    action_transform: Callable[[torch.Tensor], torch.Tensor]  # policy action -> ctrl
+    start_sites: tuple[str, ...]  # the lowest of these starts `start_clearance` above the floor
+    start_clearance: float
+    sites: tuple[str, ...] = ()  # sites whose heights `StepContext.site_z` carries, in this order
+    tips: tuple[Tip, ...] = ()
+    control_substeps: int = 1  # physics steps per control step
+    link_class: str | None = None  # default class of the base (`build_base`) that link geoms and joints take
     add_contacts: Callable[[mujoco.MjSpec], None] | None = None  # explicit contact pairs
-    joint_noise: float = 0.1  # uniform reset noise on actuated joint angles, radians
+    total_mass: float | None = None  # original robot's mass, if it sets the density (else MuJoCo's default)
+    joint_noise: float = 0.0  # uniform reset noise on actuated joint angles, radians
     episode_length: int = 500
     design_names: tuple[str, ...] = field(init=False)
 
@@ -107,3 +125,7 @@ class ParametricRobot:
     def original_design(self) -> np.ndarray:
         """The design whose scales are all 1: the original robot."""
         return np.full(self.design_dim, ORIGINAL_DESIGN_VALUE)
+
+    def site_index(self, name: str) -> int:
+        """Column of site `name` in `StepContext.site_z`."""
+        return self.sites.index(name)

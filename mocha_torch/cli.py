@@ -129,63 +129,84 @@ def cmd_export_design(args: argparse.Namespace) -> None:
 
 
 def add_search_options(parser, cls) -> None:
-    """Command-line options for the fields of a search config dataclass."""
+    """Command-line options for the fields of a search config dataclass; an option left out takes
+    its value from the preset (`search_config`)."""
     import dataclasses
 
     from mocha_torch.runner.config import field_docs
+    from mocha_torch.search.presets import preset_config
 
     docs = field_docs(cls)
+    presets = {name: preset_config(cls, name) for name in cls.PRESETS}
     for f in dataclasses.fields(cls):
+        values = {name: getattr(cfg, f.name) for name, cfg in presets.items()}
+        shown = {name: " ".join(map(str, v)) if isinstance(v, tuple) else v for name, v in values.items()}
+        default = (f"default {shown['gpu']}" if len(set(shown.values())) == 1
+                   else "default " + ", ".join(f"{name} {v}" for name, v in shown.items()))
         kind = {"int": int, "float": float}.get(str(f.type), int)
-        if "tuple" in str(f.type):
-            parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=int, nargs="+", default=list(f.default),
-                                help=docs.get(f.name, ""))
-        else:
-            parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=kind, default=f.default,
-                                help=f"{docs.get(f.name, '')} (default {f.default})")
+        many = {"nargs": "+"} if "tuple" in str(f.type) else {}
+        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=kind, default=None, **many,
+                            help=f"{docs.get(f.name, '')} ({default})")
 
 
-def search_config(args, cls):
-    """The search config dataclass `cls` from options `add_search_options` made; counts must be positive."""
+def search_config(args, cls, preset: str | None = None):
+    """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
+    for this machine), then the options `add_search_options` made that were given. Counts must
+    be positive."""
     import dataclasses
 
-    values = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls)}
-    for f in dataclasses.fields(cls):
-        if "tuple" in str(f.type):
-            values[f.name] = tuple(values[f.name])
-        elif isinstance(values[f.name], int) and values[f.name] < (0 if f.name in ("partitions", "seed") else 1):
-            raise ValueError(f"--{f.name.replace('_', '-')} must be a positive integer, got {values[f.name]}")
-    return cls(**values)
+    from mocha_torch.search.presets import default_device, preset_config, preset_name
+
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if getattr(args, f.name) is not None}
+    for name, value in given.items():
+        if isinstance(value, list):
+            given[name] = tuple(value)
+        elif isinstance(value, int) and value < (0 if name == "seed" else 1):
+            raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
+    preset = preset or preset_name(getattr(args, "device", None) or default_device())
+    return preset_config(cls, preset, **given)
+
+
+def _search_run(args, cls, first_option: str):
+    """The run of `pareto` / `generalist` and its search config, with the budget chosen printed."""
+    from mocha_torch.runner.run import load_run
+    from mocha_torch.search.presets import preset_name
+
+    _check_device(args.device)
+    run = load_run(args.run_dir, device=args.device)
+    preset = preset_name(run.device)
+    cfg = search_config(args, cls, preset)
+    print(f"budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it", flush=True)
+    return run, cfg
 
 
 def cmd_pareto(args) -> None:
-    from mocha_torch.runner.run import load_run
     from mocha_torch.search.design_front import ParetoConfig, design_front
     from mocha_torch.search.reports import write_pareto
 
-    _check_device(args.device)
-    run = load_run(args.run_dir, device=args.device)
+    run, cfg = _search_run(args, ParetoConfig, "--pop-size")
     # Files are rewritten after every seed but the last, so a search stopped later keeps them.
-    result = design_front(run, search_config(args, ParetoConfig), on_seed=lambda partial: write_pareto(
-        run, partial, tensorboard=False))
+    result = design_front(run, cfg, on_seed=lambda partial: write_pareto(run, partial, tensorboard=False))
     out = write_pareto(run, result)
-    s = result["summary"]
-    print(f"Design Pareto front: hypervolume {s['nsga3']['hypervolume']['mean']:.4g} (random search "
-          f"{s['random']['hypervolume']['mean']:.4g}, tied w~=w* {s['tied']['hypervolume']['mean']:.4g}), "
-          f"spacing {s['nsga3']['spacing']['mean']:.4g}; files in {out}")
+    front, dps = result["summary"]["archive_front"], result["summary"]["design_pareto_set"]
+    print(f"archive front (every evaluation): hypervolume {front['nsga3']['hypervolume']['mean']:.4g} "
+          f"(random search {front['random']['hypervolume']['mean']:.4g}), spacing "
+          f"{front['nsga3']['spacing']['mean']:.4g}, {front['nsga3']['size']['mean']:.0f} points; "
+          f"Design Pareto set (re-evaluated): hypervolume {dps['nsga3']['hypervolume']['mean']:.4g} (random search "
+          f"{dps['random']['hypervolume']['mean']:.4g}, tied w~=w* {dps['tied']['hypervolume']['mean']:.4g}), "
+          f"spacing {dps['nsga3']['spacing']['mean']:.4g}; files in {out}")
 
 
 def cmd_generalist(args) -> None:
-    from mocha_torch.runner.run import load_run
     from mocha_torch.search.generalist import GeneralistConfig, generalist
     from mocha_torch.search.reports import write_generalist
 
-    _check_device(args.device)
-    run = load_run(args.run_dir, device=args.device)
-    result = generalist(run, search_config(args, GeneralistConfig))
+    run, cfg = _search_run(args, GeneralistConfig, "--batch")
+    result = generalist(run, cfg)
     out = write_generalist(run, result)
     hv = ", ".join(f"{k} {v:.4g}" for k, v in result["front_hypervolumes"].items())
-    print(f"fixed-design front hypervolumes: {hv}; TuRBO took {result['search_s']:.0f} s; files in {out}")
+    print(f"fixed-design front hypervolumes: {hv}; TuRBO evaluated {len(result['designs'])} designs in "
+          f"{result['search_s']:.0f} s ({result['stopped']}); files in {out}")
 
 
 def cmd_evaluate(args) -> None:
@@ -307,9 +328,9 @@ def build_parser() -> argparse.ArgumentParser:
                            description="Train a Multi-Objective Design Hypernetwork with MO-PPO. Later sources "
                                        "override earlier ones: defaults < preset < --config file < options.")
     train.add_argument("robot", choices=sorted(ROBOTS))
-    train.add_argument("--preset", choices=list(PRESETS), help="gpu: the paper's sizes; gpu-fast: the same with every "
-                       "speed flag that passed the robot's learning check (docs/training.md); cpu: small sizes "
-                       "(default: gpu if torch sees a GPU, else cpu)")
+    train.add_argument("--preset", choices=list(PRESETS), help="paper: MOCHA's training recipe (docs/fidelity.md); "
+                       "paper-fast: the same, captured and compiled (docs/performance.md); cpu: small sizes "
+                       "(default: paper if torch sees a GPU, else cpu)")
     train.add_argument("--config", help="JSON file of config fields (nested groups or dotted keys)")
     train.add_argument("--run-dir", help="where checkpoints, config.json and TensorBoard logs go "
                                          "(default runs/ROBOT-ARCH-seedSEED)")
@@ -321,11 +342,17 @@ def build_parser() -> argparse.ArgumentParser:
     from mocha_torch.search.generalist import GeneralistConfig
 
     device_help = "torch device for the rollouts (default: the run's, or cpu without a GPU)"
-    pareto = sub.add_parser("pareto", help="Design Pareto front of a trained run (NSGA-III), against random search")
+    budget_help = ("Defaults: the gpu preset on a GPU, the cpu preset on the CPU (docs/search.md); options "
+                   "override them.")
+    pareto = sub.add_parser("pareto", help="Design Pareto front of a trained run (NSGA-III), against random search",
+                            description="NSGA-III over (w~, d), scored by its archive front and its re-evaluated "
+                                        "Design Pareto set, against random search. " + budget_help)
     pareto.add_argument("run_dir")
     pareto.add_argument("--device", help=device_help)
     add_search_options(pareto, ParetoConfig)
-    general = sub.add_parser("generalist", help="the generalist design (TuRBO) and the per-objective specialists")
+    general = sub.add_parser("generalist", help="the generalist design (TuRBO) and the per-objective specialists",
+                             description="TuRBO over designs, maximising the hypervolume of each design's own "
+                                         "front. " + budget_help)
     general.add_argument("run_dir")
     general.add_argument("--device", help=device_help)
     add_search_options(general, GeneralistConfig)

@@ -62,7 +62,8 @@ class MochaEnv:
         self.episode_step = torch.zeros(n, dtype=torch.long, device=self.device)
         self.designs = torch.zeros(n, robot.design_dim, device=self.device)
         self.start_qpos = torch.zeros(n, nq, device=self.device)
-        self.stand_ratio = torch.ones(n, device=self.device)
+        self.site_ids = torch.tensor([self.sim.base_model.site(name).id for name in robot.sites],
+                                     dtype=torch.long, device=self.device)
         self.set_designs(torch.as_tensor(robot.original_design(), dtype=torch.float32).expand(n, -1))
         # fullgraph: a graph break could hide a host sync; shapes are fixed by num_worlds.
         self._after_physics = (torch.compile(self._after_physics, fullgraph=True) if self.cfg.compile_step
@@ -118,7 +119,6 @@ class MochaEnv:
         # in place: a captured rollout (TrainConfig.collect_cuda_graph) reads these addresses
         self.designs.copy_(d)
         self.start_qpos.copy_(torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse])
-        self.stand_ratio.copy_(torch.as_tensor(batch.stand_ratio, dtype=torch.float32, device=self.device)[inverse])
 
     def reset(self) -> torch.Tensor:
         """Restart every world with its design; returns `obs [N, obs_dim]`."""
@@ -189,8 +189,8 @@ class MochaEnv:
         observations, then the automatic resets (`SimConfig.compile_step` compiles this)."""
         qpos = self.sim.qpos
         ctx = StepContext(
-            qpos_before=qpos_before, qpos=qpos, action=action, dt=self.sim.control_dt,
-            torso_z=self.robot.torso_z0 + qpos[:, 1], stand_ratio=self.stand_ratio,
+            qpos_before=qpos_before, qpos=qpos, action=action, qfrc_actuator=self.sim.qfrc_actuator,
+            site_z=self.sim.site_xpos[:, self.site_ids, 2], dt=self.sim.control_dt,
         )
         diverged = ~(torch.isfinite(qpos).all(-1) & torch.isfinite(self.sim.qvel).all(-1))
         diverged |= (qpos.abs() > DIVERGED_QPOS).any(-1) | (self.sim.qvel.abs() > DIVERGED_QVEL).any(-1)

@@ -1,15 +1,17 @@
 """Deterministic rollouts of `H(w, d)` for batches of (trade-off, design) pairs.
 
-Used by the training loop's quick evaluation front, by `evaluate`, and by the searches:
+Used by the training loop's evaluation fronts (`EvalGrid`, `FrontEvaluation`), by `evaluate`, and by the searches:
 every pair of a batch (times `trials`) runs in one batched environment.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import torch
 
 from mocha_torch.algorithm.normalization import RunningMeanStd
-from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs
+from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs, sample_designs, sample_tradeoffs
 from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.networks import Actor, distributions
 
@@ -52,3 +54,60 @@ class PolicyEvaluator:
             running &= ~(terminated | truncated)
         env.sim.check_overflow()
         return total.view(self.capacity, self.trials, n_obj)[:P]
+
+
+@dataclass(frozen=True)
+class EvalGrid:
+    """A fixed set of (trade-off, design) cells, each rolled out `trials` times for `steps` steps."""
+
+    tradeoffs: torch.Tensor  # [P, n_obj]
+    designs: torch.Tensor  # [P, design_dim]
+    trials: int
+    steps: int
+
+
+def _cross(tradeoffs: torch.Tensor, designs: torch.Tensor, trials: int, steps: int) -> EvalGrid:
+    """Every design with every trade-off: cell `p = i * K + k` is design `i`, trade-off `k`."""
+    return EvalGrid(tradeoffs.repeat(designs.shape[0], 1), designs.repeat_interleave(tradeoffs.shape[0], dim=0),
+                    trials, steps)
+
+
+def quick_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
+    """Ours: the original design and `eval_designs - 1` Sobol designs x a Das-Dennis grid of
+    `eval_partitions`, one rollout of `eval_steps` each."""
+    from mocha_torch.search.pareto import simplex_grid
+
+    tradeoffs = torch.as_tensor(simplex_grid(n_obj, cfg.eval_partitions), dtype=torch.float32, device=device)
+    original = torch.full((1, design_dim), 1 / 3, device=device)
+    others = sample_designs(cfg.eval_designs - 1, design_dim, seed=12345, device=device) if cfg.eval_designs > 1 else original[:0]
+    return _cross(tradeoffs, torch.cat([original, others]), trials=1, steps=cfg.eval_steps)
+
+
+MOCHA_EVAL_SEED = 1000
+"""Seed of MOCHA's evaluation grid (theirs draws it from `default_rng(1000)`), fixed for every run."""
+
+
+def mocha_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
+    """MOCHA's: `mocha_eval_designs` Sobol designs x `mocha_eval_tradeoffs` trade-offs drawn as the
+    training trade-offs are (corners last), `mocha_eval_trials` rollouts of 500 steps each."""
+    designs = sample_designs(cfg.mocha_eval_designs, design_dim, seed=MOCHA_EVAL_SEED, device=device)
+    generator = torch.Generator(device=device).manual_seed(MOCHA_EVAL_SEED)
+    tradeoffs = sample_tradeoffs(cfg.mocha_eval_tradeoffs, n_obj, generator)
+    return _cross(tradeoffs, designs, trials=cfg.mocha_eval_trials, steps=500)
+
+
+class FrontEvaluation:
+    """The front of one `EvalGrid` under the current policy: the non-dominated set of its cells'
+    mean returns, its hypervolume (reference 0) and spacing."""
+
+    def __init__(self, grid: EvalGrid, actor: Actor, normalizer: RunningMeanStd, robot, device, seed: int):
+        self.grid = grid
+        self.evaluator = PolicyEvaluator(actor, normalizer, robot, len(grid.tradeoffs), grid.trials, device,
+                                         seed=seed, steps=grid.steps)
+
+    def __call__(self) -> dict:
+        from mocha_torch.search.metrics import hypervolume, spacing
+
+        returns = self.evaluator.returns(self.grid.tradeoffs, self.grid.designs).mean(1)  # [P, n_obj] cell means
+        returns = returns.cpu().double().numpy()
+        return {"hypervolume": hypervolume(returns), "spacing": spacing(returns), "returns": returns}

@@ -318,3 +318,22 @@ def test_running_mean_std_normalize_and_state_dict():
     restored.load_state_dict(rms.state_dict())
     assert set(rms.state_dict()) == {"mean", "var", "count"}
     assert torch.equal(restored.var, rms.var) and restored.count == 2
+
+
+def test_gae_windows_are_separate_trajectories() -> None:
+    """``window``: GAE over a rollout of two unrolls equals GAE over each unroll alone, the
+    first's last step bootstrapping from its next value (Brax PPO's batch of unrolls)."""
+    g = torch.Generator().manual_seed(0)
+    T, N, n_obj = 8, 3, 2
+    rewards, values, next_values = (torch.randn(T, N, n_obj, generator=g) for _ in range(3))
+    terminated = torch.rand(T, N, generator=g) < 0.15
+    truncated = torch.zeros(T, N, dtype=torch.bool)
+    adv, ret = vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8, window=4)
+    for w in (slice(0, 4), slice(4, 8)):
+        a, r = vector_gae(rewards[w], values[w], next_values[w], terminated[w], truncated[w], 0.9, 0.8)
+        torch.testing.assert_close(adv[w], a)
+        torch.testing.assert_close(ret[w], r)
+    whole, _ = vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8)
+    assert not torch.allclose(whole[:4], adv[:4])  # the cut changed the first window's traces
+    with pytest.raises(ValueError, match="window=3 must divide"):
+        vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8, window=3)

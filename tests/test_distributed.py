@@ -31,7 +31,7 @@ from mocha_torch.runner.checkpoint import load_checkpoint
 from mocha_torch.runner.config import build_config
 from mocha_torch.runner.distributed import Distributed, check_split, rank_seed
 from mocha_torch.runner.trainer import epoch_grid
-from toy_env import ToyEnv, fake_rollout
+from toy_env import SMALL_RECIPE, ToyEnv, fake_rollout
 
 RANKS = 2
 TIMEOUT_S = 180  # for all scenarios together; a hung collective fails the tests instead of hanging the suite
@@ -99,7 +99,7 @@ G, N = M * K, M * K * C
 SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16), mlp_hidden_layers=2)
 # The entropy term is Brax's estimate at a fresh sample, which one process and two ranks draw
 # differently; without it the loss is a deterministic function of the data.
-NO_ENTROPY = PPOConfig(entropy_coef=0.0, minibatches=1, epochs=2, learning_rate=1e-3)
+NO_ENTROPY = PPOConfig(entropy_coef=0.0, minibatches=1, epochs=2, learning_rate=1e-3, minibatch_mode="contexts")
 
 
 def make_algo(designs: int, reduce_gradients=None, arch: str = "mdh") -> MOPPO:
@@ -201,6 +201,7 @@ def test_normaliser_statistics_over_ranks_equal_the_union(ranks_out):
 
 def toy_config(**overrides):
     base = {
+        **SMALL_RECIPE,
         "robot": "walker", "device": "cpu", "designs": 4, "tradeoffs": 4, "trials": 8, "unroll": 20,
         "epoch_iterations": 3, "steps": 2560 * 30, "eval_every": 0, "progress": False, "checkpoint_every": 10,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (32, 32),

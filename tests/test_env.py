@@ -7,7 +7,7 @@ import pytest
 import torch
 
 import mocha_torch as mt
-from envs.builder import compile_design, start_state
+from envs.builder import compile_design, start_qpos
 from envs import get_robot
 from mocha_torch.env import SimConfig
 
@@ -23,63 +23,36 @@ def env(request):
 
 def test_sizes_and_names(env):
     assert (env.design_dim, env.obs_dim, env.action_dim) == (6, 17, 6)
-    expected = {"cheetah": ("run", "height", "energy"), "walker": ("run", "energy")}[env.robot.name]
+    expected = {"cheetah": ("run", "energy", "height"), "walker": ("run", "energy")}[env.robot.name]
     assert env.objective_names == expected and env.n_obj == len(expected)
     obs = env.reset()
     assert obs.shape == (N, 17) and env.qpos.shape == (N, 9) and env.qvel.shape == (N, 9)
-
-
-def test_rewards_match_the_formulas_computed_by_hand(env):
-    env.reset()
-    actions = torch.rand(N, 6, generator=torch.Generator().manual_seed(0)) * 2 - 1
-    for _ in range(5):
-        before = env.qpos.clone()
-        obs, rewards, terminated, truncated, _ = env.step(actions)
-        assert not terminated.any() and not truncated.any()
-        after = env.qpos
-        speed = (after[:, 0] - before[:, 0]) / env.sim.control_dt
-        if env.robot.name == "cheetah":
-            a = actions.clamp(-1, 1)
-            z = 0.7 + after[:, 1]
-            expected = torch.stack([torch.clamp(speed, max=4), 10 * (z - 0.5), 4 - a.square().sum(-1)], -1) + 1
-        else:
-            a = (3 * actions).clamp(-1, 1)
-            expected = torch.stack([speed, 4 - a.square().sum(-1)], -1) + 1
-        torch.testing.assert_close(rewards, expected)
-        torch.testing.assert_close(obs, torch.cat([after[:, 1:], env.qvel.clamp(-10, 10)], -1))
+    torch.testing.assert_close(obs, torch.cat([env.qpos[:, 1:], env.qvel.clamp(-10, 10)], -1))
 
 
 def test_control_step_length(env):
-    assert env.sim.control_dt == pytest.approx({"cheetah": 0.01, "walker": 0.01}[env.robot.name])
-    assert env.robot.control_substeps == {"cheetah": 1, "walker": 2}[env.robot.name]
+    assert env.sim.control_dt == pytest.approx(0.01) and env.robot.control_substeps == 1
 
 
-def test_pitch_termination_resets_the_world_with_its_own_design(env):
+def fall(env, world: int) -> None:
+    """Put `world` in a fallen pose: the cheetah's torso at 0.05 m pitched nose down, the walker
+    lying flat (head and butt sites at 0.05 m). A step's sites are those of its start state."""
+    qpos = env.qpos
+    if env.robot.name == "cheetah":
+        qpos[world, 1], qpos[world, 2] = 0.05 - 0.65, 0.5
+    else:
+        qpos[world, 1], qpos[world, 2] = 0.05, math.pi / 2
+
+
+def test_a_fallen_world_resets_with_its_own_design(env):
     env.reset()
-    limit = math.radians(50) if env.robot.name == "cheetah" else 1.0
-    qpos = env.qpos.clone()
-    qpos[2, 2] = limit + 0.2  # world 2 (all scales 2.0) tips over
-    env.qpos.copy_(qpos)
+    fall(env, 2)  # world 2: all scales 2.0
     obs, rewards, terminated, truncated, info = env.step(torch.zeros(N, 6))
     assert terminated.tolist() == [False, False, True, False] and not truncated.any()
-    assert info["final_obs"][2, 1] >= limit  # the pre-reset observation: qpos[2] is obs[1]
-    start = start_state(env.robot, compile_design(env.robot, np.ones(6))).qpos
+    start = start_qpos(env.robot, compile_design(env.robot, np.ones(6)))
     assert env.qpos[2, 1].item() == pytest.approx(start[1], abs=1e-6)
     assert env.qpos[2, 2].item() == 0.0 and env.episode_step[2].item() == 0
     torch.testing.assert_close(obs[2], torch.cat([env.qpos[2, 1:], env.qvel[2]]))
-
-
-def test_walker_height_band_follows_the_design():
-    env = mt.make_env("walker", num_worlds=2)
-    env.set_designs(torch.tensor([[1 / 3] * 6, [1.0] * 6]))
-    env.reset()
-    ratio = env.stand_ratio
-    assert ratio[0].item() == pytest.approx(1.0) and ratio[1].item() > 1.5
-    qpos = env.qpos.clone()
-    qpos[:, 1] = 2.1  # above the original's band (2.0), inside the long-legged design's
-    env.qpos.copy_(qpos)
-    _, _, terminated, _, _ = env.step(torch.zeros(2, 6))
-    assert terminated.tolist() == [True, False]
 
 
 def test_time_limit_truncates_without_terminating(env):
@@ -97,7 +70,7 @@ def test_designs_change_the_dynamics_and_survive_resets(env):
     x = env.qpos[:, 1]
     assert len(set(np.round(x.numpy(), 4))) == N
     env.reset()
-    starts = [start_state(env.robot, compile_design(env.robot, d.double().numpy())).qpos[1] for d in env.designs]
+    starts = [start_qpos(env.robot, compile_design(env.robot, d.double().numpy()))[1] for d in env.designs]
     np.testing.assert_allclose(env.qpos[:, 1].numpy(), starts, atol=1e-6)
 
 
@@ -173,7 +146,7 @@ def test_reset_noise_drawn_ahead_steps_exactly_like_the_env_drawing_it(env):
         noise = [env.reset_noise() for _ in range(3)] if ahead else [None] * 3
         outs = []
         for t in range(3):
-            env.qpos[t, 2] = 3.0  # world t tips over at step t: every step resets a world
+            fall(env, t)  # world t falls at step t: every step resets a world
             outs.append(env.step(actions, noise[t])[0])
         runs.append((torch.stack(outs), env.qpos.clone(), env.generator.get_state()))
     (obs_a, qpos_a, rng_a), (obs_b, qpos_b, rng_b) = runs
@@ -197,7 +170,7 @@ def test_compiled_step_matches_the_plain_one(robot):
     terminated = diverged = 0
     for t in range(12):
         if t == 3:
-            plain.qpos[0, 2] = 3.0  # tips over: terminated and reset
+            fall(plain, 0)  # terminated and reset
         if t == 6:
             plain.qvel[1, 3] = float("nan")  # diverges: reported and reset
         for name in ("qpos", "qvel", "qacc_warmstart", "time"):

@@ -33,11 +33,16 @@ SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 
 
+def ppo_cfg(**fields) -> PPOConfig:
+    """The tests' MO-PPO settings: minibatches of whole contexts, 4 per pass, unless given."""
+    return PPOConfig(**{"minibatch_mode": "contexts", "minibatches": 4, **fields})
+
+
 def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0) -> MOPPO:
     """MOPPO over tiny networks, reproducibly initialised."""
     torch.manual_seed(init_seed)
     actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    return MOPPO(actor, critic, cfg or PPOConfig(), M, K, C, "cpu", seed=seed)
+    return MOPPO(actor, critic, cfg or ppo_cfg(), M, K, C, "cpu", seed=seed)
 
 
 def make_contexts() -> torch.Tensor:
@@ -119,7 +124,7 @@ def test_ppo_loss_matches_hand_computation() -> None:
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_minibatches_hold_whole_contexts_each_once_per_epoch(arch: str) -> None:
-    cfg = PPOConfig()
+    cfg = ppo_cfg()
     algo = make_algo(arch, cfg)
     contexts = make_contexts()
     storage = rollout(algo, contexts, seed=1)
@@ -147,14 +152,51 @@ def test_minibatches_hold_whole_contexts_each_once_per_epoch(arch: str) -> None:
             pairs = sorted(zip(samples[:, 0].long().tolist(), samples[:, 1].long().tolist()))
             assert pairs == sorted((n, t) for n in range(g * C, (g + 1) * C) for t in range(T))
 
-    rows = algo.minibatch_indices()
+    rows = algo.minibatch_indices(T * C)
     assert rows.shape == (cfg.minibatches, per_mb)
     assert torch.equal(rows.flatten().sort().values, torch.arange(G))
 
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
+def test_stratified_minibatches_hold_every_context_and_the_same_whole_trajectories(arch: str) -> None:
+    """MOCHA's stratified minibatches: each holds every context, with the same share of its
+    trajectories (windows of ``trajectory_length`` steps of one world), each once per epoch."""
+    L = 3  # T = 6: two unrolls of 3 steps, so 2 x C = 4 trajectories per context
+    cfg = ppo_cfg(minibatch_mode="stratified", minibatches=2)
+    torch.manual_seed(0)
+    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
+    algo = MOPPO(actor, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
+    contexts = make_contexts()
+    storage = rollout(algo, contexts, seed=1)
+    storage.obs[..., 0] = torch.arange(N, dtype=torch.float32)
+    storage.obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
+    seen_contexts, seen_obs = [], []
+    make_params, dist_params = algo.actor.make_params, algo.actor.dist_params
+    algo.actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
+    algo.actor.dist_params = lambda P, obs: seen_obs.append(obs) or dist_params(P, obs)
+    algo.update(storage, contexts)
+    assert len(seen_obs) == cfg.epochs * cfg.minibatches
+    assert all(torch.equal(ctx, contexts) for ctx in seen_contexts)
+    for epoch in range(cfg.epochs):
+        trajectories = []
+        for obs in seen_obs[epoch * cfg.minibatches:(epoch + 1) * cfg.minibatches]:
+            assert obs.shape == (G, T * C // cfg.minibatches, OBS)
+            per_context = []
+            for g, samples in enumerate(obs):
+                world, step = samples[:, 0].long(), samples[:, 1].long()
+                assert ((world >= g * C) & (world < (g + 1) * C)).all()
+                trajs = sorted({(int(w) % C, int(t) // L) for w, t in zip(world, step)})  # (trial, window)
+                steps = sorted((int(w) % C, int(t)) for w, t in zip(world, step))
+                assert steps == sorted((c, u * L + i) for c, u in trajs for i in range(L))  # whole windows
+                per_context.append(trajs)
+            assert all(t == per_context[0] for t in per_context)  # the same share of every context
+            trajectories += per_context[0]
+        assert sorted(trajectories) == sorted((c, u) for c in range(C) for u in range(T // L))
+
+
+@pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_weights_generated_once_per_rollout_and_once_per_minibatch(arch: str) -> None:
-    cfg = PPOConfig()
+    cfg = ppo_cfg()
     algo = make_algo(arch, cfg)
     contexts = make_contexts()
     calls = {"actor": 0, "critic": 0}
@@ -228,9 +270,9 @@ def test_prepared_advantages_are_per_design_normalised_then_scalarised(arch: str
                 if valid[t, n]:
                     expected[g, t * C + c] = ((raw[t, n] - mean) / (std + 1e-8) * contexts[g, :N_OBJ]).sum()
 
-    per_design = make_algo(arch, PPOConfig(advantage_norm="per_design")).prepare(storage, contexts)
+    per_design = make_algo(arch, ppo_cfg(advantage_norm="per_design")).prepare(storage, contexts)
     torch.testing.assert_close(per_design.advantages, expected)
-    batch = make_algo(arch, PPOConfig(advantage_norm="batch")).prepare(storage, contexts)
+    batch = make_algo(arch, ppo_cfg(advantage_norm="batch")).prepare(storage, contexts)
     assert (batch.advantages - expected).abs().max() > 1e-2
 
 
@@ -293,9 +335,9 @@ def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
 
     contexts = make_contexts()
     storage = rollout(make_algo(arch), contexts, seed=1)  # leaves both generators below untouched
-    plain, compiled = make_algo(arch), make_algo(arch, PPOConfig(compile=True))
+    plain, compiled = make_algo(arch), make_algo(arch, ppo_cfg(compile=True))
     batch = plain.prepare(storage, contexts)
-    mb = batch.select(torch.arange(G // PPOConfig().minibatches))  # the update's minibatch shape
+    mb = batch.select(torch.arange(G // ppo_cfg().minibatches))  # the update's minibatch shape
     noise = torch.randn(mb.u.shape, generator=torch.Generator().manual_seed(3))
     graphs_before = counters["stats"]["unique_graphs"]
     metrics = [algo.minibatch_step(mb, noise) for algo in (plain, compiled)]
@@ -317,7 +359,7 @@ def test_fused_adam_update_matches_foreach(arch: str) -> None:
     """``ppo.fused_adam``: a whole update with the fused Adam kernel against the default one."""
     contexts = make_contexts()
     storage = rollout(make_algo(arch), contexts, seed=1)
-    plain, fused = make_algo(arch), make_algo(arch, PPOConfig(fused_adam=True))
+    plain, fused = make_algo(arch), make_algo(arch, ppo_cfg(fused_adam=True))
     assert fused.optimizer.param_groups[0]["fused"] and not plain.optimizer.param_groups[0]["fused"]
     updates = [algo.update(storage, contexts) for algo in (plain, fused)]
     for key in updates[0]:
@@ -383,4 +425,4 @@ def test_act_shapes_and_deterministic_mode(arch: str) -> None:
     ahead = algo.act(obs, algo.action_noise())
     assert all(torch.equal(a, b) for a, b in zip(drawn, ahead))
     with pytest.raises(ValueError, match="minibatches"):
-        make_algo(arch, PPOConfig(minibatches=3))
+        make_algo(arch, ppo_cfg(minibatches=3))

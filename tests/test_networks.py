@@ -80,8 +80,7 @@ def test_random_head_keeps_encoder_and_b_and_kaiming_scale() -> None:
     shapes = layer_shapes(OBS, SMALL.base_hidden, 2 * ACT)
     varying = [w for w, _ in unflatten_base(f @ rand.head.weight.detach().T, shapes)]
     for i, (w, (_, fan_in)) in enumerate(zip(varying, shapes)):
-        gain = 1.0 if i == len(shapes) - 1 else 2**0.5
-        ratio = w.std() / (gain / fan_in**0.5 * f.square().mean().sqrt())
+        ratio = w.std() / (2**0.5 / fan_in**0.5 * f.square().mean().sqrt())  # He gain on every layer
         assert 0.7 < ratio < 1.3, f"layer {i}: std ratio {ratio:.2f}"
 
 

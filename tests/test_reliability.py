@@ -36,7 +36,7 @@ from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from mocha_torch.runner.config import build_config  # noqa: E402
-from toy_env import ToyEnv  # noqa: E402
+from toy_env import SMALL_RECIPE, ToyEnv  # noqa: E402
 
 DOC = Path(__file__).parent.parent / "docs" / "reliability.md"
 NO_GPU = not torch.cuda.is_available()
@@ -141,9 +141,9 @@ def _one_entry_front() -> str:
 CASES: list[Case] = [
     # --- mocha-torch train -------------------------------------------------------------------
     cli(T, "train ant", "exit 2", "invalid choice: 'ant'", "choose from 'cheetah', 'walker'"),
-    cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'gpu', 'gpu-fast', 'cpu'"),
+    cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'paper', 'paper-fast', 'cpu'"),
     cli(T, "train cheetah --desings 8", "exit 2", "unrecognized arguments: --desings 8", "did you mean --designs?"),
-    cli(T, "train cheetah --designs abc", "exit 1", "config field 'designs' expects an integer (like 32), got 'abc'",
+    cli(T, "train cheetah --designs abc", "exit 1", "config field 'designs' expects an integer (like 8), got 'abc'",
         "expects an integer"),
     cli(T, "train cheetah --steps 1.5", "exit 1", "'steps' expects an integer (like 3000000000), got '1.5'",
         "expects an integer"),
@@ -195,10 +195,10 @@ CASES: list[Case] = [
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1", "'ppo' is a group of fields, not a value",
         '{"ppo": {"gamma": ...}} or "ppo.gamma"', files={"c.json": '{"ppo": 0.2}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
-        "'designs' expects an integer (like 32), got 'many'",
+        "'designs' expects an integer (like 8), got 'many'",
         "expects an integer", files={"c.json": '{"designs": "many"}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
-        "'designs' expects an integer (like 32), got 2.5",
+        "'designs' expects an integer (like 8), got 2.5",
         "expects an integer", files={"c.json": '{"designs": 2.5}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
         "'progress' expects true or false (like true), got 5",
@@ -237,6 +237,10 @@ CASES: list[Case] = [
         "usage: mocha-torch pareto"),
     cli("CLI pareto, generalist", "generalist {run} --budget 0", "exit 1", "--budget must be a positive integer, got 0",
         "must be a positive integer"),
+    cli("CLI pareto, generalist", "pareto {run} --pop-size 2", "exit 1",
+        "--pop-size must be at least the 3 objectives of cheetah", "use --pop-size 3 or more"),
+    cli("CLI pareto, generalist", "generalist {run} --tradeoffs 2", "exit 1",
+        "--tradeoffs must be at least the 3 objectives of cheetah", "use --tradeoffs 3 or more"),
     cli("CLI pareto, generalist", "pareto {run} --device tpu", "exit 1", "--device tpu is not supported",
         "use --device cpu or --device cuda"),
     # --- mocha-torch render / gallery --------------------------------------------------------
@@ -277,7 +281,7 @@ CASES: list[Case] = [
     cli("CLI export-design", "export-design ant --design 0.5", "exit 2", "invalid choice: 'ant'",
         "choose from 'cheetah', 'walker'"),
     cli("CLI export-design", "export-design cheetah --design 0.5,0.5", "exit 1", "got shape (2,)",
-        "cheetah designs have 6 entries (bthigh, bshin, bfoot, fthigh, fshin, ffoot)"),
+        "cheetah designs have 6 entries (fthigh, fshin, ffoot, bthigh, bshin, bfoot)"),
     cli("CLI export-design", "export-design cheetah --design 1.5,0,0,0,0,0", "exit 1", "is outside [0, 1]",
         "clip it to [0, 1] (d = 1/3 is the original robot)"),
     cli("CLI export-design", f"export-design cheetah --design {D6} -o {{tmp}}/missing/x.xml", "exit 1",
@@ -285,7 +289,7 @@ CASES: list[Case] = [
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),
-    cli("device", "train cheetah --preset gpu-fast", "exit 1", "torch sees no GPU", "--preset gpu-fast is for a GPU: "
+    cli("device", "train cheetah --preset paper-fast", "exit 1", "torch sees no GPU", "--preset paper-fast is for a GPU: "
         "use --preset cpu", gpu_less=True),
     cli("device", "pareto {run} --device cuda", "exit 1", "torch sees no GPU", "use --device cpu", gpu_less=True),
     cli("device", "generalist {run} --device cuda", "exit 1", "torch sees no GPU", "use --device cpu", gpu_less=True),
@@ -382,7 +386,7 @@ def one_thread():
 
 
 def tiny_config(**overrides) -> Any:
-    return build_config({"robot": "cheetah", "device": "cpu", "steps": TINY_STEPS, "eval_every": 0,
+    return build_config({**SMALL_RECIPE, "robot": "cheetah", "device": "cpu", "steps": TINY_STEPS, "eval_every": 0,
                          "progress": False, "checkpoint_every": 1, **TINY, **overrides})
 
 
@@ -620,7 +624,7 @@ class DivergingToyEnv(ToyEnv):
 
 
 def toy_config(**overrides):
-    return build_config({"robot": "walker", "device": "cpu", "designs": 2, "tradeoffs": 2, "trials": 4, "unroll": 10,
+    return build_config({**SMALL_RECIPE, "robot": "walker", "device": "cpu", "designs": 2, "tradeoffs": 2, "trials": 4, "unroll": 10,
                          "epoch_iterations": 2, "steps": 16 * 10 * 5, "eval_every": 0, "progress": False,
                          "checkpoint_every": 1000, "network.encoder_hidden": (16, 16), "network.embedding_dim": 8,
                          "network.base_hidden": (16, 16), "ppo.minibatches": 2, **overrides})

@@ -178,7 +178,7 @@ def test_gallery_keeps_distinct_designs_evenly_spaced_along_the_front(tmp_path):
     found, chosen = render.gallery_entries(path, limit=3)
     assert found is robot
     np.testing.assert_allclose([d for d, _ in chosen], [designs[0], designs[2], designs[5]])  # of 0..5
-    assert chosen[0][1] == "w* = (0.00, 0.00, 1.00)"  # the first entry with that design
+    assert chosen[0][1] == "w* = (0.00, 1.00, 0.00)"  # the first entry with that design (run, energy, height)
 
 
 def test_gallery_draws_every_design_at_one_scale(tmp_path):

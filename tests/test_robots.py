@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from envs import ROBOTS, get_robot
-from envs.builder import compile_design, design_mjcf, start_state
+from envs.builder import compile_design, design_mjcf, start_qpos
 from envs.parametric import design_to_scales
 
 RNG = np.random.default_rng(1)
@@ -25,20 +25,25 @@ def kinematics(model):
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 @pytest.mark.parametrize("design", DESIGNS, ids=lambda d: ",".join(f"{x:.2f}" for x in d))
-def test_joint_anchor_distances_scale_with_their_link(name, design):
+def test_a_link_scales_its_capsule_and_its_children_positions(name, design):
+    """MOCHA's `change_link_length`: a link's capsule position and half-length and its child
+    bodies' positions are multiplied by its scale; its own position and its sites are not."""
     robot = get_robot(name)
     original, scaled = compile_design(robot, robot.original_design()), compile_design(robot, design)
-    d0, d1 = kinematics(original), kinematics(scaled)
-    scales = design_to_scales(design)
-    for link, s in zip(robot.links, scales):
-        children = [c for c in robot.links if c.parent == link.name]
-        for child in children:
-            before = np.linalg.norm(anchor_world(original, d0, child.joint.name) - anchor_world(original, d0, link.joint.name))
-            after = np.linalg.norm(anchor_world(scaled, d1, child.joint.name) - anchor_world(scaled, d1, link.joint.name))
-            assert after == pytest.approx(s * before, rel=1e-5)  # MJCF holds 6 digits
-        geom = scaled.geom(link.name)
-        assert geom.size[1] == pytest.approx(s * link.geom.half_length, rel=1e-5)
-        assert geom.size[0] == pytest.approx(link.geom.radius)
+    scale_of = dict(zip(robot.design_names, design_to_scales(design)))
+    for link in robot.links:
+        s = scale_of[link.name]
+        geom0, geom1 = original.geom(link.name), scaled.geom(link.name)
+        np.testing.assert_allclose(geom1.pos, s * geom0.pos, rtol=1e-5, atol=1e-9)  # MJCF holds 6 digits
+        assert geom1.size[1] == pytest.approx(s * geom0.size[1], rel=1e-5)
+        assert geom1.size[0] == pytest.approx(link.geom.radius)
+        parent_scale = scale_of.get(link.parent, 1.0)
+        np.testing.assert_allclose(scaled.body(link.name).pos, parent_scale * original.body(link.name).pos, rtol=1e-5)
+        for site in link.sites:
+            np.testing.assert_allclose(scaled.site(site.name).pos, original.site(site.name).pos)
+    for tip in robot.tips:
+        np.testing.assert_allclose(scaled.body(tip.name).pos, scale_of[tip.parent] * original.body(tip.name).pos,
+                                   rtol=1e-5)
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
@@ -56,68 +61,60 @@ def test_mass_grows_with_capsule_volume_at_constant_density(name):
     assert light.body_mass.sum() < compile_design(robot, robot.original_design()).body_mass.sum() < heavy.body_mass.sum()
 
 
-def test_original_cheetah_reproduces_dm_control():
+def site_heights(model, qpos):
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    return {model.site(i).name: float(data.site_xpos[i, 2]) for i in range(model.nsite)}
+
+
+def test_original_cheetah_is_the_authors():
+    """The numbers of MOCHA's `xmls/cheetah.xml` (docs/fidelity.md): default density, no springs."""
     robot = get_robot("cheetah")
     model = compile_design(robot, robot.original_design())
-    assert model.body_mass.sum() == pytest.approx(14.0, rel=1e-6)  # density written with 6 digits
-    expected_pos = {"torso": (0, 0, 0.7), "bthigh": (-0.5, 0, 0), "bshin": (0.16, 0, -0.25),
-                    "bfoot": (-0.28, 0, -0.14), "fthigh": (0.5, 0, 0), "fshin": (-0.14, 0, -0.24),
-                    "ffoot": (0.13, 0, -0.18)}
+    assert model.body_mass.sum() == pytest.approx(21.44, abs=5e-3)
+    expected_pos = {"torso": (0, 0, 0.65), "bthigh": (-0.5, 0, 0), "bshin": (0.2, 0, -0.26),
+                    "bfoot": (-0.28, 0, -0.14), "btoe": (0.054, 0, -0.188), "fthigh": (0.5, 0, 0),
+                    "fshin": (-0.14, 0, -0.24), "ffoot": (0.13, 0, -0.18), "ftoe": (0.09, 0, -0.14)}
     for body, pos in expected_pos.items():
         np.testing.assert_allclose(model.body(body).pos, pos, atol=1e-9)
-    half_lengths = {"bthigh": 0.145, "bshin": 0.15, "bfoot": 0.094, "fthigh": 0.133, "fshin": 0.106, "ffoot": 0.07}
+    half_lengths = {"bthigh": 0.164, "bshin": 0.15, "bfoot": 0.094, "fthigh": 0.133, "fshin": 0.106, "ffoot": 0.07}
     for geom, h in half_lengths.items():
         assert model.geom(geom).size[1] == pytest.approx(h)
+    legs = slice(3, None)
+    np.testing.assert_allclose(model.jnt_stiffness[legs], 1.0)
+    np.testing.assert_allclose(model.dof_damping[legs], 0.1)
+    np.testing.assert_allclose(model.dof_armature[legs], 0.1)
+    assert not model.jnt_stiffness[:3].any() and not model.dof_damping[:3].any()
+    np.testing.assert_allclose(model.geom_friction[model.geom("bthigh").id], [0.4, 0.1, 0.1])
+    np.testing.assert_allclose(model.geom_friction[model.geom("floor").id], [1.0, 0.005, 0.0001])  # MuJoCo's default
     assert model.opt.timestep == 0.01 and model.opt.iterations == 4 and model.opt.ls_iterations == 8
     assert model.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_EULERDAMP
-    np.testing.assert_allclose(model.actuator_gear[:, 0], [120, 90, 60, 90, 60, 30])
+    np.testing.assert_allclose(model.actuator_gear[:, 0], [90, 60, 30, 120, 90, 60])
+    np.testing.assert_allclose(np.rad2deg(model.jnt_range[model.joint("bthigh").id]), [-60, 60], rtol=1e-5)
     np.testing.assert_allclose(np.rad2deg(model.jnt_range[model.joint("bfoot").id]), [-230, 50], rtol=1e-5)
-    assert start_state(robot, model).qpos[1] == pytest.approx(0.0)
+    heights = site_heights(model, model.qpos0)
+    assert heights["bfoot_tip"] == pytest.approx(0.062, abs=1e-3) and heights["ffoot_tip"] == pytest.approx(0.090, abs=1e-3)
+    assert heights["head_tip"] == pytest.approx(0.846, abs=1e-3)
 
 
-def test_original_walker_reproduces_mo_playground():
+def test_original_walker_is_the_authors():
+    """The numbers of MOCHA's `xmls/walker.xml`: leg 0.45 below the hip, foot 0.5 below the knee."""
     robot = get_robot("walker")
     model = compile_design(robot, robot.original_design())
-    expected_pos = {"right_thigh": (0, -0.05, -0.3), "right_leg": (0, 0, -0.7), "right_foot": (0.06, 0, -0.25),
-                    "left_thigh": (0, 0.05, -0.3), "left_leg": (0, 0, -0.7), "left_foot": (0.06, 0, -0.25)}
+    expected_pos = {"right_thigh": (0, -0.05, -0.3), "right_leg": (0, 0, -0.45), "right_foot": (0, 0, -0.5),
+                    "left_thigh": (0, 0.05, -0.3), "left_leg": (0, 0, -0.45), "left_foot": (0, 0, -0.5)}
     for body, pos in expected_pos.items():
         np.testing.assert_allclose(model.body(body).pos, pos, atol=1e-9)
-    np.testing.assert_allclose(model.jnt_pos[model.joint("right_knee").id], (0, 0, 0.25), atol=1e-9)
+    assert not model.jnt_pos.any()
     # density 1000 (MuJoCo's default): the torso capsule alone is pi r^2 (2h) + 4/3 pi r^3 of water
     r, h = 0.07, 0.3
     assert model.body("torso").mass == pytest.approx(1000 * (np.pi * r**2 * 2 * h + 4 / 3 * np.pi * r**3))
-    assert model.npair == 2 and not model.geom_contype[1:].any()
-    assert model.opt.timestep == 0.005 and model.opt.iterations == 2 and model.opt.ls_iterations == 5
-    start = start_state(robot, model)
-    assert start.qpos[1] == pytest.approx(1.5) and start.stand_height == pytest.approx(1.3)
-
-
-def test_walker_leg_body_offset_follows_both_scales():
-    robot = get_robot("walker")
-    design = np.array([0.9, 0.1, 0.5, 0.2, 0.7, 0.4])
-    s = design_to_scales(design)
-    model = compile_design(robot, design)
-    # the thigh spans 0.45 below the hip; the knee sits 0.25 above the leg's centre
-    assert model.body("right_leg").pos[2] == pytest.approx(-(0.45 * s[0] + 0.25 * s[1]), rel=1e-5)
-    assert model.body("left_leg").pos[2] == pytest.approx(-(0.45 * s[3] + 0.25 * s[4]), rel=1e-5)
-
-
-@pytest.mark.parametrize("name", sorted(ROBOTS))
-@pytest.mark.parametrize("design", DESIGNS[:4], ids=lambda d: ",".join(f"{x:.2f}" for x in d))
-def test_every_design_starts_just_above_the_floor(name, design):
-    robot = get_robot(name)
-    original = compile_design(robot, robot.original_design())
-    model = compile_design(robot, design)
-    gap = []
-    for m in (original, model):
-        data = mujoco.MjData(m)
-        data.qpos[:] = start_state(robot, m).qpos
-        mujoco.mj_forward(m, data)
-        capsules = m.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
-        lowest = data.geom_xpos[capsules, 2] - np.abs(data.geom_xmat[capsules, 8]) * m.geom_size[capsules, 1] - m.geom_size[capsules, 0]
-        gap.append(lowest.min())
-        assert data.ncon == 0
-    assert gap[1] == pytest.approx(gap[0]) and gap[0] > 0
+    assert model.npair == 2 and not model.geom_contype.any()
+    assert model.opt.timestep == 0.01 and model.opt.iterations == 2 and model.opt.ls_iterations == 5
+    np.testing.assert_allclose(model.actuator_gear[:, 0], [100, 50, 20, 100, 50, 20])
+    heights = site_heights(model, model.qpos0)
+    assert heights["rfoot"] == heights["lfoot"] == pytest.approx(-1.25) and heights["head"] == pytest.approx(0.3)
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))
@@ -128,7 +125,9 @@ def test_exported_mjcf_compiles_to_the_same_model(name):
     built = compile_design(robot, design)
     for field in ("body_pos", "body_mass", "body_inertia", "geom_size", "geom_pos", "jnt_pos", "dof_invweight0"):
         np.testing.assert_array_equal(getattr(exported, field), getattr(built, field))
-    np.testing.assert_allclose(exported.key("start").qpos, start_state(robot, built).qpos, atol=1e-5)  # 6 digits
+    np.testing.assert_allclose(exported.key("start").qpos, start_qpos(robot, built), atol=1e-5)  # 6 digits
+    sites = {exported.site(i).name for i in range(exported.nsite)}
+    assert set(robot.sites) | set(robot.start_sites) <= sites
 
 
 def test_unknown_robot_names_the_known_ones():

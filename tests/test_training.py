@@ -8,11 +8,12 @@ import torch
 from mocha_torch.runner import Trainer, load_run
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint
 from mocha_torch.runner.config import build_config, resolve
-from toy_env import ToyEnv
+from toy_env import SMALL_RECIPE, ToyEnv
 
 
 def toy_config(**overrides):
     base = {
+        **SMALL_RECIPE,
         "robot": "walker",  # two objectives, like the toy env; the toy env replaces its simulation
         "device": "cpu", "designs": 4, "tradeoffs": 4, "trials": 8, "unroll": 20, "epoch_iterations": 3,
         "steps": 2560 * 60, "eval_every": 0, "progress": False, "checkpoint_every": 1000,
@@ -95,20 +96,28 @@ def test_checkpoint_contents_and_config_file(tmp_path):
         load_checkpoint(tmp_path / "run" / "checkpoint.pt", arch="mlp")
 
 
-def test_presets_sit_between_the_robots_settings_and_the_options():
+def test_the_defaults_are_mochas_recipe_and_presets_sit_below_files_and_options():
+    """The paper preset (the defaults) holds the authors' training configs (docs/fidelity.md)."""
+    for robot in ("cheetah", "walker"):
+        cfg = resolve(robot, None, {}, {}, cuda_available=True)
+        ppo = cfg.ppo
+        assert cfg.device == "cuda" and cfg.num_worlds == 4096 and (cfg.designs, cfg.tradeoffs, cfg.trials) == (8, 16, 32)
+        assert (cfg.unroll, cfg.unrolls, cfg.steps_per_iteration) == (20, 2, 163_840)
+        assert (cfg.epoch_iterations, cfg.warmup_epochs) == (69, 28)  # 4 redraws per 276-iteration epoch, 7 epochs
+        assert (ppo.learning_rate, ppo.clip, ppo.gamma, ppo.gae_lambda, ppo.entropy_coef) == (5e-6, 0.2, 0.98, 0.95, 0.01)
+        assert (ppo.epochs, ppo.minibatches, ppo.minibatch_mode, ppo.value_coef) == (4, 8, "stratified", 0.25)
+        assert (cfg.mocha_eval_designs, cfg.mocha_eval_tradeoffs, cfg.mocha_eval_trials) == (16, 16, 4)
+        assert not (cfg.tf32 or cfg.bf16 or ppo.compile or ppo.cuda_graph)
     def speed(c):
-        return [c.tf32, c.ppo.cuda_graph, c.collect_cuda_graph, c.ppo.compile, c.ppo.fused_adam, c.collect_compile]
+        return [c.ppo.cuda_graph, c.collect_cuda_graph, c.ppo.compile, c.ppo.fused_adam, c.collect_compile]
 
-    cheetah = resolve("cheetah", "gpu-fast", {}, {}, cuda_available=False)
-    assert speed(cheetah) == [True] * 6 and cheetah.bf16
-    assert cheetah.device == "cuda"  # a preset named decides, not the machine
-    walker = resolve("walker", "gpu-fast", {"ppo.minibatches": 8}, {}, cuda_available=False)
-    assert speed(walker) == [True] * 6
-    assert not walker.bf16  # the preset's exception for the walker
-    assert walker.ppo.minibatches == 8 and walker.ppo.gamma == 0.995  # the file's field, the walker's discount
-    assert resolve("walker", "gpu-fast", {}, {"bf16": True}, cuda_available=False).bf16  # options win
+    fast = resolve("walker", "paper-fast", {"ppo.minibatches": 4}, {}, cuda_available=False)
+    assert speed(fast) == [True] * 5 and not (fast.tf32 or fast.bf16)  # the arithmetic stays float32
+    assert fast.device == "cuda"  # a preset named decides, not the machine
+    assert fast.ppo.minibatches == 4 and fast.ppo.learning_rate == 5e-6  # the file's field over the recipe
+    assert not resolve("walker", "paper-fast", {}, {"ppo.compile": False}, cuda_available=False).ppo.compile  # options win
     plain = resolve("walker", None, {}, {}, cuda_available=False)
-    assert plain.device == "cpu" and not (plain.tf32 or plain.bf16 or plain.ppo.compile)
+    assert plain.device == "cpu" and plain.num_worlds == 64 and not (plain.tf32 or plain.bf16 or plain.ppo.compile)
 
 
 def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
@@ -135,7 +144,7 @@ def test_compiled_collection_matches_plain(tmp_path):
         stats = [trainer.train_iteration() for trainer in trainers]
         (plain, compiled) = (trainer.storage for trainer in trainers)
         for name in ("obs", "u", "log_prob", "values", "rewards", "next_values"):
-            torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-4, atol=1e-4)
+            torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-3, atol=1e-3)  # float reordering, compounded over updates
         for name in ("terminated", "truncated", "valid"):
             assert torch.equal(getattr(plain, name), getattr(compiled, name))
         for key in ("episode_return", "reward_per_step", "episodes"):

@@ -9,6 +9,11 @@ Same interface as `mocha_torch.env.MochaEnv`.
 
 import torch
 
+SMALL_RECIPE = {"unrolls": 1, "warmup_epochs": 0, "mocha_eval_every": 0, "ppo.minibatch_mode": "contexts",
+                "ppo.clip": 0.1, "ppo.value_coef": 0.5}
+"""The recipe of the tests' tiny runs: one unroll per update, minibatches of whole contexts, no
+warm-up and no MOCHA evaluation (the defaults are MOCHA's recipe, sized for a GPU)."""
+
 
 class ToyEnv:
     objective_names = ("run", "energy")

@@ -14,6 +14,7 @@ def vector_gae(
     truncated: Tensor,
     gamma: float,
     lam: float,
+    window: int | None = None,
 ) -> tuple[Tensor, Tensor]:
     """Per-objective GAE over an unroll; returns ``(advantages, returns)``, each ``[T, N, n_obj]``.
 
@@ -24,13 +25,17 @@ def vector_gae(
     ``delta_t = r_t + gamma * (1 - terminated_t) * next_values_t - values_t`` (a truncated step
     bootstraps, a terminated one does not, even if its ``next_values`` are not finite), and
     ``A_t = delta_t + gamma * lam * (1 - done_t) * A_{t+1}`` with ``done = terminated | truncated``.
-    ``returns = advantages + values``.
+    ``returns = advantages + values``. With ``window``, the rollout is ``T / window`` trajectories
+    of ``window`` steps each (Brax PPO's unrolls): the trace is also cut after every window's last
+    step, which bootstraps from its ``next_values`` as a truncation does.
     """
     if not (rewards.shape == values.shape == next_values.shape):
         raise ValueError(
             f"rewards {tuple(rewards.shape)}, values {tuple(values.shape)} and next_values "
             f"{tuple(next_values.shape)} must share the shape [T, N, n_obj]"
         )
+    if window is not None and (window < 1 or rewards.shape[0] % window):
+        raise ValueError(f"window={window} must divide the rollout's T={rewards.shape[0]} steps")
     if not (terminated.shape == truncated.shape == rewards.shape[:2]):
         raise ValueError(
             f"terminated {tuple(terminated.shape)} and truncated {tuple(truncated.shape)} "
@@ -42,7 +47,10 @@ def vector_gae(
     deltas = rewards + gamma * bootstrap - values  # [T, N, n_obj]
     advantages = torch.empty_like(deltas)
     running = torch.zeros_like(deltas[0])  # [N, n_obj], A_{t+1}
-    for t in reversed(range(deltas.shape[0])):
+    T = deltas.shape[0]
+    for t in reversed(range(T)):
+        if window is not None and (t + 1) % window == 0:
+            running = torch.zeros_like(running)  # a window's last step starts a new trace
         running = deltas[t] + gamma * lam * torch.where(done[t], 0.0, running)
         advantages[t] = running
     return advantages, advantages + values

@@ -21,56 +21,56 @@ from mocha_torch.networks import Actor, Critic, distributions
 ADVANTAGE_NORMS = ("per_design", "batch")
 """``"per_design"``: MOCHA's normalisation within each design group; ``"batch"``: the ablation."""
 
+MINIBATCH_MODES = ("contexts", "stratified")
+"""``"contexts"``: each minibatch a set of whole contexts; ``"stratified"``: MOCHA's, every context
+in every minibatch with the same random share of its trajectories."""
+
 
 @dataclass
 class PPOConfig:
-    """MO-PPO hyperparameters; defaults are MO-Playground's cheetah settings."""
+    """MO-PPO hyperparameters; defaults are MOCHA's (docs/fidelity.md)."""
 
     gamma: float = 0.98
-    """Discount factor (MO-Playground: 0.98 cheetah, 0.995 walker)."""
+    """Discount factor."""
     gae_lambda: float = 0.95
     """GAE trace decay."""
-    clip: float = 0.1
-    """PPO ratio clip range ``[1 - clip, 1 + clip]`` (MO-Playground: 0.1 cheetah, 0.15 walker)."""
+    clip: float = 0.2
+    """PPO ratio clip range ``[1 - clip, 1 + clip]``."""
     entropy_coef: float = 0.01
     """Weight of the entropy bonus subtracted from the loss."""
-    value_coef: float = 0.5
-    """Weight of the value loss (mean squared error over objectives and samples)."""
-    learning_rate: float = 5e-4
-    """Adam learning rate, shared by actor and critic."""
+    value_coef: float = 0.25
+    """Weight of the value loss (mean squared error over objectives and samples; Brax's 0.5 * 0.5)."""
+    learning_rate: float = 5e-6
+    """Adam learning rate, shared by actor and critic (constant)."""
     adam_eps: float = 1e-8
     """Adam's epsilon (optax's default, as in Brax PPO)."""
     max_grad_norm: float = 1.0
     """Global gradient-norm clip over actor and critic parameters together."""
     epochs: int = 4
     """Passes over the rollout batch per update."""
-    minibatches: int = 4
-    """Minibatches per pass, each a set of whole contexts; must divide ``G = M * K``."""
+    minibatches: int = 8
+    """Minibatches per pass (see ``minibatch_mode``)."""
     advantage_norm: str = "per_design"
     """One of ``ADVANTAGE_NORMS``: per objective within each design group, or over the batch."""
+    minibatch_mode: str = "stratified"
+    """One of ``MINIBATCH_MODES``: contexts (whole contexts; ``minibatches`` divides ``M * K``) or
+    stratified (every context, a share of its trajectories; ``minibatches`` divides ``unrolls * C``)."""
     cuda_graph: bool = False
-    """Opt-in: replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA
-    graph, to remove the per-kernel launch cost from the update: 1.68x faster updates with TF32
-    on an H100, 1.12x in fp32 (docs/performance.md). GPU only. With the captured rollout it
-    learned as well as the eager path on four cheetah MDH seeds and one walker MDH pair; off by
-    default until an MDMLP run with it has finished and more walker seeds have trained with it."""
+    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph
+    (one GPU only)."""
     compile: bool = False
-    """Opt-in: run each minibatch's loss, forward and backward, through ``torch.compile``
-    (Inductor), which fuses the networks' elementwise kernels (activations, the distribution,
-    the loss). With ``cuda_graph``, whose capture then records the compiled kernels, and TF32 on
-    an H100: the MDH's update 1.17x faster, the MDMLP's 1.82x; four cheetah MDH seeds learned as
-    well (docs/performance.md). The first minibatch step compiles (seconds to tens of seconds).
-    CPU and GPU: Inductor needs a C++ compiler on the CPU, Triton on the GPU."""
+    """Run each minibatch's loss, forward and backward, through torch.compile (Inductor)."""
     fused_adam: bool = False
-    """Opt-in: Adam's fused implementation (``torch.optim.Adam(fused=True)``), one multi-tensor
-    kernel per step for the whole update of every parameter instead of several; the same
-    arithmetic. On the compiled, captured path the cheetah MDH's update 0.081 to 0.069 s on an
-    H200 (docs/performance.md). CPU and GPU."""
+    """Adam's fused implementation: one multi-tensor kernel per step, the same arithmetic."""
 
     def __post_init__(self) -> None:
         if self.advantage_norm not in ADVANTAGE_NORMS:
             raise ValueError(
                 f"unknown advantage_norm {self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}"
+            )
+        if self.minibatch_mode not in MINIBATCH_MODES:
+            raise ValueError(
+                f"unknown minibatch_mode {self.minibatch_mode!r}; valid: {', '.join(MINIBATCH_MODES)}"
             )
 
 
@@ -123,13 +123,15 @@ class PPOBatch:
     valid: Tensor  # [G, T*C] bool
     explained_variance: Tensor  # [n_obj], of the rollout values
 
-    def select(self, idx: Tensor, out: Minibatch | None = None) -> Minibatch:
-        """Contexts ``idx``, gathered on the device (into ``out``'s tensors if given)."""
+    def select(self, idx: Tensor, out: Minibatch | None = None, dim: int = 0) -> Minibatch:
+        """Contexts ``idx`` (``dim=0``), or samples ``idx`` of every context (``dim=1``), gathered
+        on the device (into ``out``'s tensors if given)."""
         fields = [getattr(self, name) for name in Minibatch._fields]
+        whole = [dim == 1 and name == "contexts" for name in Minibatch._fields]  # every context, as it is
         if out is None:
-            return Minibatch(*(x[idx] for x in fields))
-        for x, dst in zip(fields, out):
-            torch.index_select(x, 0, idx, out=dst)
+            return Minibatch(*(x if keep else x.index_select(dim, idx) for x, keep in zip(fields, whole)))
+        for x, dst, keep in zip(fields, out, whole):
+            dst.copy_(x) if keep else torch.index_select(x, dim, idx, out=dst)
         return out
 
 
@@ -232,12 +234,14 @@ class MOPPO:
         device: torch.device | str,
         seed: int = 0,
         reduce_gradients: Callable[[Sequence[Tensor]], None] | None = None,
+        trajectory_length: int | None = None,
     ) -> None:
         self.actor, self.critic, self.cfg = actor, critic, cfg
+        self.trajectory_length = trajectory_length
         self.reduce_gradients = reduce_gradients
         self.M, self.K, self.C = M, K, C
         self.G, self.N = M * K, M * K * C
-        if self.G % cfg.minibatches != 0:
+        if cfg.minibatch_mode == "contexts" and self.G % cfg.minibatches != 0:
             raise ValueError(
                 f"minibatches={cfg.minibatches} does not divide the G = M*K = {self.G} contexts; "
                 "each minibatch must hold the same number of whole contexts"
@@ -326,7 +330,7 @@ class MOPPO:
             raise ValueError(f"storage holds N={storage.N} worlds, expected M*K*C = {self.N}")
         valid = storage.valid  # [T, N]
         keep = valid.unsqueeze(-1)  # [T, N, 1]
-        adv, returns = storage.compute_gae(self.cfg.gamma, self.cfg.gae_lambda)  # [T, N, n_obj]
+        adv, returns = storage.compute_gae(self.cfg.gamma, self.cfg.gae_lambda, self.trajectory_length)  # [T, N, n_obj]
         adv = normalize_advantages(adv, valid, self.M, self.cfg.advantage_norm)
         w_world = world_contexts(contexts[:, : self.n_obj], self.C)  # [N, n_obj]
         G = self.G
@@ -341,10 +345,36 @@ class MOPPO:
             explained_variance=explained_variance(torch.where(keep, storage.values, 0.0), returns, valid),
         )
 
-    def minibatch_indices(self) -> Tensor:
-        """A fresh shuffle of the ``G`` contexts, ``[minibatches, G // minibatches]``."""
-        perm = torch.randperm(self.G, generator=self.generator, device=self.device)
-        return perm.view(self.cfg.minibatches, -1)
+    def minibatch_indices(self, samples: int) -> Tensor:
+        """A fresh shuffle into ``minibatches`` rows, for ``samples`` (``T * C``) per context.
+
+        Contexts mode: the ``G`` contexts, ``[minibatches, G // minibatches]``. Stratified mode:
+        sample positions within every context ``[minibatches, S]``, whole trajectories of
+        ``trajectory_length`` steps (one shuffle of the ``T / L * C`` trajectories, the same for
+        every context; a context's sample ``t * C + c`` is step ``t`` of world ``c``).
+        """
+        mb = self.cfg.minibatches
+        if self.cfg.minibatch_mode == "contexts":
+            return torch.randperm(self.G, generator=self.generator, device=self.device).view(mb, -1)
+        T = samples // self.C
+        L = self.trajectory_length or T
+        n = (T // L) * self.C  # trajectories per context
+        if n % mb:
+            raise ValueError(f"minibatches={mb} does not divide the {n} trajectories of each context "
+                             f"(stratified minibatches: rollouts per update x C)")
+        traj = torch.randperm(n, generator=self.generator, device=self.device).view(mb, -1, 1)  # [mb, n / mb, 1]
+        steps = (traj // self.C) * L + torch.arange(L, device=self.device)  # [mb, n / mb, L]
+        return (steps * self.C + traj % self.C).flatten(1)
+
+    def select(self, batch: PPOBatch, idx: Tensor, out: Minibatch | None = None) -> Minibatch:
+        """Minibatch row ``idx`` of ``minibatch_indices``, gathered from ``batch``."""
+        return batch.select(idx, out, dim=0 if self.cfg.minibatch_mode == "contexts" else 1)
+
+    def _noise_shape(self, batch: PPOBatch, idx: Tensor) -> tuple[int, ...]:
+        """The entropy sample's shape for minibatch ``idx`` (its ``u``'s)."""
+        if self.cfg.minibatch_mode == "contexts":
+            return (len(idx), *batch.u.shape[1:])
+        return (batch.u.shape[0], len(idx), batch.u.shape[2])
 
     def entropy_noise(self, shape: Sequence[int]) -> Tensor:
         """Standard normal noise of the minibatch's ``u`` shape for its entropy sample."""
@@ -356,7 +386,7 @@ class MOPPO:
         The entropy is Brax's estimate at a fresh reparameterised sample of the current policy
         (``noise``, drawn from the generator if not given).
         """
-        mb = batch.select(idx)
+        mb = self.select(batch, idx)
         return self.minibatch_loss(mb, self.entropy_noise(mb.u.shape) if noise is None else noise)
 
     def minibatch_loss(self, mb: Minibatch, noise: Tensor) -> PPOLoss:
@@ -398,13 +428,13 @@ class MOPPO:
         batch = self.prepare(storage, contexts)
         history: list[Tensor] = []  # one [len(METRICS)] row per minibatch step
         for _ in range(self.cfg.epochs):
-            for idx in self.minibatch_indices():
-                noise = self.entropy_noise((len(idx), *batch.u.shape[1:]))  # before the forward, as in loss()
+            for idx in self.minibatch_indices(batch.obs.shape[1]):
+                noise = self.entropy_noise(self._noise_shape(batch, idx))  # before the forward, as in loss()
                 if self.cfg.cuda_graph:
                     self._graph = self._graph or _GraphedStep(self)
                     history.append(self._graph.step(batch, idx, noise))
                 else:
-                    history.append(self.minibatch_step(batch.select(idx), noise))
+                    history.append(self.minibatch_step(self.select(batch, idx), noise))
         self._rollout_params = None
         means = torch.stack(history).mean(0).unbind()
         return dict(zip(METRICS, means)) | {"explained_variance": batch.explained_variance}
@@ -487,14 +517,14 @@ class _GraphedStep:
         ppo = self.ppo
         if self.warmed < self.WARMUP:
             self.warmed += 1
-            return on_side_stream(ppo.device, ppo.minibatch_step, batch.select(idx), noise)
+            return on_side_stream(ppo.device, ppo.minibatch_step, ppo.select(batch, idx), noise)
         if self.graph is None:
-            self.static, self.noise = batch.select(idx), noise.clone()
+            self.static, self.noise = ppo.select(batch, idx), noise.clone()
             ppo.optimizer.zero_grad(set_to_none=True)  # gradients are allocated inside the graph
             self.graph = torch.cuda.CUDAGraph()
             with torch.cuda.graph(self.graph):
                 self.metrics = ppo.minibatch_step(self.static, self.noise)
-        batch.select(idx, out=self.static)
+        ppo.select(batch, idx, out=self.static)
         self.noise.copy_(noise)
         self.graph.replay()
         return self.metrics.clone()

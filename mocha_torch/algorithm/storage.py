@@ -73,8 +73,9 @@ class RolloutStorage:
         self.truncated[t].copy_(truncated)
         self.valid[t].copy_(valid)
 
-    def compute_gae(self, gamma: float, lam: float) -> tuple[Tensor, Tensor]:
-        """Per-objective ``(advantages, returns)``, each ``[T, N, n_obj]``, via ``vector_gae``.
+    def compute_gae(self, gamma: float, lam: float, window: int | None = None) -> tuple[Tensor, Tensor]:
+        """Per-objective ``(advantages, returns)``, each ``[T, N, n_obj]``, via ``vector_gae``
+        (``window``: trajectories of that many steps).
 
         Invalid transitions enter as zero rewards and values and end their trace (treated as
         truncated), so their advantages and returns are exactly 0 and the valid step before
@@ -89,4 +90,5 @@ class RolloutStorage:
             self.truncated | ~self.valid,
             gamma,
             lam,
+            window,
         )

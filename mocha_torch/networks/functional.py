@@ -52,12 +52,13 @@ def init_base_flat(shapes: list[tuple[int, int]]) -> Tensor:
     """Kaiming-initialised parameters of one base network, flattened to ``[n_params]``.
 
     Layout per layer: weight ``[out, in]`` row-major, then bias ``[out]``; this is the
-    layout ``unflatten_base`` reads. Hidden layers get the ReLU gain, the output layer 1.
+    layout ``unflatten_base`` reads. Every layer, the output one too, gets the ReLU gain: He-uniform,
+    MOCHA's `kaiming_uniform` base networks (docs/fidelity.md).
     """
     chunks = []
-    for i, (fan_out, fan_in) in enumerate(shapes):
+    for fan_out, fan_in in shapes:
         weight, bias = torch.empty(fan_out, fan_in), torch.empty(fan_out)
-        kaiming_init_(weight, bias, "linear" if i == len(shapes) - 1 else "relu")
+        kaiming_init_(weight, bias, "relu")
         chunks += [weight.flatten(), bias]
     return torch.cat(chunks)
 

@@ -1,6 +1,6 @@
 """The Multi-Objective Design Hypernetwork (MDH): ``H(w, d) = W f(w, d) + b``.
 
-A task encoder ``f`` (ReLU MLP) embeds the context ``[w, d]``; one linear head maps the
+A task encoder ``f`` (SiLU MLP with a linear embedding, as MOCHA's) embeds the context ``[w, d]``; one linear head maps the
 embedding to every weight and bias of a small base network, which is then applied
 functionally to that context's observations. ``W`` starts at zero and ``b`` at a
 Kaiming-initialised base network, so at initialisation every context gets the same,
@@ -50,8 +50,8 @@ def random_head_weight(base_shapes: list[tuple[int, int]], embedding_dim: int) -
     root-mean-square, whatever the layer's width.
     """
     blocks = []
-    for i, (fan_out, fan_in) in enumerate(base_shapes):
-        gain = 1.0 if i == len(base_shapes) - 1 else nn.init.calculate_gain("relu")
+    gain = nn.init.calculate_gain("relu")
+    for fan_out, fan_in in base_shapes:
         block = torch.empty(fan_out * (fan_in + 1), embedding_dim)
         nn.init.kaiming_uniform_(block, mode="fan_in", nonlinearity="linear")
         blocks.append(block * (gain / fan_in**0.5))
@@ -97,7 +97,7 @@ class Hypernetwork(nn.Module):
         check_head_init(head_init)
         self.obs_dim, self.ctx_dim, self.out_dim = obs_dim, ctx_dim, out_dim
         self.base_shapes = layer_shapes(obs_dim, base_hidden, out_dim)
-        self.encoder = build_mlp(ctx_dim, encoder_hidden, embedding_dim, nn.ReLU, activate_output=True)
+        self.encoder = build_mlp(ctx_dim, encoder_hidden, embedding_dim, nn.SiLU)
         self.head = nn.Linear(embedding_dim, mlp_param_count(self.base_shapes))
         with torch.no_grad():
             self.head.weight.zero_()

@@ -24,8 +24,7 @@ def build_mlp(
 ) -> nn.Sequential:
     """``nn.Linear`` stack ``in_dim -> *hidden -> out_dim``, Kaiming-initialised.
 
-    ``activation`` follows every hidden layer, and the output layer too when
-    ``activate_output`` (the task encoder's embedding is activated; policy heads are not).
+    ``activation`` follows every hidden layer, and the output layer too when ``activate_output``.
     """
     widths = [in_dim, *hidden, out_dim]
     layers: list[nn.Module] = []

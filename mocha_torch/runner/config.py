@@ -36,26 +36,30 @@ class TrainConfig:
     """Torch device: cuda or cpu."""
     seed: int = 0
     """Seed of every random stream (designs, trade-offs, actions, resets, initial weights)."""
-    designs: int = 32
+    designs: int = 8
     """M: designs per epoch, a scrambled Sobol sample of [0, 1]^design_dim."""
     tradeoffs: int = 16
     """K: trade-offs per epoch; the first K - n_obj from Dirichlet(1), the last the simplex corners."""
     trials: int = 32
     """C: worlds per (design, trade-off) context; M * K * C worlds in all."""
-    unroll: int = 32
-    """Control steps collected per world between two PPO updates."""
-    epoch_iterations: int = 16
+    unroll: int = 20
+    """Control steps of one unroll: a trajectory of its own for GAE (its last step bootstraps)."""
+    unrolls: int = 2
+    """Unrolls collected per world, one after the other, before each PPO update."""
+    epoch_iterations: int = 69
     """Iterations per epoch: the (design, trade-off) grid is redrawn and every world reset
     only at epoch boundaries; 0 means enough iterations to cover one full episode."""
+    warmup_epochs: int = 28
+    """Epochs at the start that keep the first epoch's designs (their trade-offs are redrawn)."""
     network: NetworkSizes = field(default_factory=NetworkSizes)
     """Network sizes (the paper's by default)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """MO-PPO hyperparameters."""
-    checkpoint_every: int = 50
+    checkpoint_every: int = 276
     """Write checkpoint.pt every this many iterations (and at the end, and on Ctrl-C / SIGTERM)."""
     keep_checkpoints: int = 0
     """Also keep a copy checkpoint_<iteration>.pt every this many iterations (0: never)."""
-    eval_every: int = 50
+    eval_every: int = 276
     """Quick evaluation front (hypervolume, spacing) every this many iterations (0: never)."""
     eval_designs: int = 8
     """Designs in the quick evaluation: the original and a fixed Sobol sample."""
@@ -63,38 +67,28 @@ class TrainConfig:
     """Trade-offs in the quick evaluation: a Das-Dennis grid with this many partitions."""
     eval_steps: int = 500
     """Episode length of the quick evaluation (the robot's own limit at most)."""
+    mocha_eval_every: int = 276
+    """MOCHA's evaluation front (the non-dominated cell means of a fixed grid) every this many
+    iterations (0: never)."""
+    mocha_eval_designs: int = 16
+    """Designs of MOCHA's evaluation grid, a fixed scrambled Sobol sample."""
+    mocha_eval_tradeoffs: int = 16
+    """Trade-offs of MOCHA's evaluation grid, drawn as the training trade-offs are (corners last)."""
+    mocha_eval_trials: int = 4
+    """Rollouts of each cell of MOCHA's evaluation grid (500 steps, deterministic policy)."""
     cpu_threads: int = 1
     """Torch CPU threads; 1 is fastest for the cpu preset's small networks beside Warp's
     single-threaded CPU backend (0: torch's default)."""
     tf32: bool = False
-    """Allow TF32 matmuls on GPU (faster; off by default until shown harmless)."""
+    """Allow TF32 matmuls on the GPU (faster, a 10-bit mantissa in matrix products)."""
     bf16: bool = False
-    """Opt-in: the networks' hidden layers in bfloat16 (``torch.autocast``) while training
-    (acting, the update, the quick evaluation); their output layers, the generated weights,
-    the distribution, the values and the loss stay float32, as do parameters and Adam. Halves
-    the hidden activations' memory traffic and runs the base networks' matrix products on bf16
-    tensor cores, at an 8-bit mantissa in the hidden activations. With every other speed flag
-    on, cheetah training 1.21x faster (MDH) and 1.92x (MDMLP) on an H200, and the MDH 1.37x on
-    an H100 (the rollout's weights cast once); with ``collect_compile`` too (the ``gpu-fast``
-    preset of the cheetah), six cheetah MDH seeds learned as well, but three walker seeds had lower
-    fronts, and a walker seed without bf16 did not (docs/performance.md). A saved run is evaluated and
-    searched in float32. CPU and GPU."""
+    """The networks' hidden layers in bfloat16 (autocast) while training; outputs, generated
+    weights, values, the loss, parameters and Adam stay float32 (docs/performance.md)."""
     collect_cuda_graph: bool = False
-    """Replay each rollout's control steps (policy, physics, rewards, resets, storage writes)
-    from one captured CUDA graph, to cut the per-kernel launch cost that bounds collection
-    (1.23x cheetah, 1.05x walker on an H100). GPU only. With the captured update it learned as
-    well as the eager path on four cheetah MDH seeds and one walker MDH pair
-    (docs/performance.md); off by default until an MDMLP run with it has finished and more walker
-    seeds have trained with it on a GPU."""
+    """Replay each rollout's control steps from one captured CUDA graph (GPU only)."""
     collect_compile: bool = False
-    """Opt-in: run the rollout's per-step torch work through ``torch.compile``: the observation
-    normaliser and the policy's sampling, the env's rewards, observations and resets after the
-    physics (``SimConfig.compile_step``), the storage and tally writes, and the critic's one pass
-    over the rollout (``MOPPO.rollout_values``; since the eleventh session). Inductor fuses their
-    small kernels, which bound the captured rollout: with every other speed flag on, the cheetah
-    MDH's collection 0.055 to 0.050 s and training 4.54e6 to 4.75e6 env steps/s on an H100, and
-    5.23e6 since the bias follows the product (docs/performance.md). The first rollout compiles
-    (seconds). CPU and GPU: Inductor needs a C++ compiler on the CPU, Triton on the GPU."""
+    """Run the rollout's per-step torch work through torch.compile (needs a C++ compiler on
+    the CPU, Triton on the GPU)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -106,12 +100,13 @@ class TrainConfig:
             raise ValueError(f"unknown arch {self.arch!r}; choose one of: {', '.join(ARCHITECTURES)}")
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"unknown device {self.device!r}; use cpu or cuda")
-        for name in ("steps", "designs", "tradeoffs", "trials", "unroll", "eval_designs", "eval_partitions",
-                     "eval_steps", "checkpoint_every", "ppo.epochs", "ppo.minibatches", "network.embedding_dim",
+        for name in ("steps", "designs", "tradeoffs", "trials", "unroll", "unrolls", "eval_designs", "eval_partitions",
+                     "eval_steps", "mocha_eval_designs", "mocha_eval_tradeoffs", "mocha_eval_trials",
+                     "checkpoint_every", "ppo.epochs", "ppo.minibatches", "network.embedding_dim",
                      "network.mlp_hidden_layers"):
             if _get(self, name) < 1:
                 raise ValueError(f"{name} must be a positive integer, got {_get(self, name)}")
-        for name in ("keep_checkpoints", "eval_every", "cpu_threads"):
+        for name in ("keep_checkpoints", "eval_every", "mocha_eval_every", "cpu_threads", "warmup_epochs"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0 (0 switches it off), got {getattr(self, name)}")
         for name in ("network.encoder_hidden", "network.base_hidden"):
@@ -125,17 +120,21 @@ class TrainConfig:
                                          ("max_grad_norm", ppo.max_grad_norm, ppo.max_grad_norm > 0, "> 0")):
             if not ok:
                 raise ValueError(f"ppo.{name} must be {allowed}, got {value}")
-        if self.tradeoffs < robot.n_obj:
-            raise ValueError(f"tradeoffs (K={self.tradeoffs}) must be at least the {robot.n_obj} objectives of "
-                             f"{self.robot}: the simplex corners are always among the sampled trade-offs")
+        for name in ("tradeoffs", "mocha_eval_tradeoffs"):
+            if getattr(self, name) < robot.n_obj:
+                raise ValueError(f"{name} (K={getattr(self, name)}) must be at least the {robot.n_obj} objectives of "
+                                 f"{self.robot}: the simplex corners are always among the sampled trade-offs")
         for name, on in (("ppo.cuda_graph", self.ppo.cuda_graph), ("collect_cuda_graph", self.collect_cuda_graph)):
             if on and self.device == "cpu":
                 raise ValueError(f"{name} needs a GPU (--device cuda); leave it off on the CPU")
-        if (self.designs * self.tradeoffs) % self.ppo.minibatches:
+        if self.ppo.minibatch_mode == "contexts" and (self.designs * self.tradeoffs) % self.ppo.minibatches:
             raise ValueError(f"ppo.minibatches={self.ppo.minibatches} must divide designs * tradeoffs = "
                              f"{self.designs * self.tradeoffs}, since minibatches are whole contexts")
+        if self.ppo.minibatch_mode == "stratified" and (self.unrolls * self.trials) % self.ppo.minibatches:
+            raise ValueError(f"ppo.minibatches={self.ppo.minibatches} must divide unrolls * trials = "
+                             f"{self.unrolls * self.trials}, the trajectories of each context (stratified minibatches)")
         if self.epoch_iterations == 0:
-            self.epoch_iterations = math.ceil(robot.episode_length / self.unroll)
+            self.epoch_iterations = math.ceil(robot.episode_length / self.rollout_steps)
         if self.epoch_iterations < 0:
             raise ValueError(f"epoch_iterations must be >= 0 (0: one full episode per epoch), "
                              f"got {self.epoch_iterations}")
@@ -146,8 +145,13 @@ class TrainConfig:
         return self.designs * self.tradeoffs * self.trials
 
     @property
+    def rollout_steps(self) -> int:
+        """Control steps per world per iteration: `unrolls` unrolls of `unroll` steps."""
+        return self.unroll * self.unrolls
+
+    @property
     def steps_per_iteration(self) -> int:
-        return self.num_worlds * self.unroll
+        return self.num_worlds * self.rollout_steps
 
     @property
     def iterations(self) -> int:
@@ -163,32 +167,21 @@ def _get(cfg: TrainConfig, name: str) -> Any:
     return getattr(getattr(cfg, group) if group else cfg, leaf)
 
 
-def robot_defaults(robot: str) -> dict[str, Any]:
-    """MO-Playground's per-robot PPO settings (discount and clip)."""
-    return {"cheetah": {"ppo.gamma": 0.98, "ppo.clip": 0.1}, "walker": {"ppo.gamma": 0.995, "ppo.clip": 0.15}}[robot]
-
-
 PRESETS: dict[str, dict[str, Any]] = {
-    "gpu": {},
-    # The gpu preset with every speed flag that passed the robot's learning check (PRESET_EXCEPTIONS):
-    # cheetah MDH 5.23e6 env steps/s on an H100, its fronts not lower than the compiled path's over
-    # six seeds (docs/performance.md).
-    "gpu-fast": {"tf32": True, "ppo.cuda_graph": True, "collect_cuda_graph": True, "ppo.compile": True,
-                 "ppo.fused_adam": True, "bf16": True, "collect_compile": True},
+    # The defaults: MOCHA's training configs (docs/fidelity.md).
+    "paper": {},
+    # The same recipe, with the rollout and the update captured and compiled (the same arithmetic up to
+    # the order of float operations; docs/performance.md).
+    "paper-fast": {"ppo.cuda_graph": True, "collect_cuda_graph": True, "ppo.compile": True,
+                   "ppo.fused_adam": True, "collect_compile": True},
     # Small enough to learn visibly on a 2-core CPU in a few minutes.
     "cpu": {
-        "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32,
-        "epoch_iterations": 16, "checkpoint_every": 20, "eval_every": 20, "eval_designs": 2,
-        "eval_partitions": 2, "eval_steps": 200, "ppo.minibatches": 2, "ppo.learning_rate": 1e-3,
+        "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32, "unrolls": 1,
+        "epoch_iterations": 16, "warmup_epochs": 0, "checkpoint_every": 20, "eval_every": 20, "eval_designs": 2,
+        "eval_partitions": 2, "eval_steps": 200, "mocha_eval_every": 0, "ppo.minibatches": 2,
+        "ppo.minibatch_mode": "contexts", "ppo.learning_rate": 1e-3, "ppo.clip": 0.1, "ppo.value_coef": 0.5,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (64, 64),
     },
-}
-
-# What a preset leaves off for one robot, applied over the preset.
-PRESET_EXCEPTIONS: dict[tuple[str, str], dict[str, Any]] = {
-    # bf16 lowered the walker's fronts on every seed tried (-3.6% on the two paired seeds); the
-    # other flags without it did not (one seed; docs/performance.md).
-    ("gpu-fast", "walker"): {"bf16": False},
 }
 
 
@@ -322,16 +315,15 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
 
 def resolve(robot: str, preset: str | None, file_overrides: dict[str, Any], cli_overrides: dict[str, Any],
             cuda_available: bool) -> TrainConfig:
-    """Defaults < robot's PPO settings < preset (gpu if a GPU is there, else cpu) < file < command line."""
+    """Defaults (MOCHA's recipe) < preset (paper if a GPU is there, else cpu) < file < command line."""
     if preset is None:
-        preset = "gpu" if cuda_available else "cpu"
+        preset = "paper" if cuda_available else "cpu"
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
     if file_overrides.get("robot", robot) != robot:
         raise ValueError(f"the config file is for robot {file_overrides['robot']!r} but the command line asks for "
                          f"{robot!r}; drop \"robot\" from the file or train {file_overrides['robot']}")
-    merged = {"robot": robot, **robot_defaults(robot), **PRESETS[preset], **PRESET_EXCEPTIONS.get((preset, robot), {}),
-              **file_overrides, **cli_overrides}
+    merged = {"robot": robot, **PRESETS[preset], **file_overrides, **cli_overrides}
     return build_config(merged)
 
 

@@ -2,8 +2,9 @@
 
 TensorBoard tags: `charts/` (returns per objective, scalarised return, env steps/s,
 collection and learning time), `losses/` (policy, value, entropy, KL, clip fraction,
-gradient norm, explained variance per objective), `eval/` (the quick evaluation front's
-hypervolume and spacing) and `health/` (diverged worlds reset).
+gradient norm, explained variance per objective), `eval/` (our evaluation front's hypervolume
+and spacing), `eval_mocha/` (MOCHA's evaluation front, the authors' training metric) and
+`health/` (diverged worlds reset).
 
 Under data-parallel training only rank 0's logger is enabled: it alone writes TensorBoard,
 `config.json`, `history.jsonl`, `system.jsonl` and the progress bar, from metrics already
@@ -105,16 +106,18 @@ class TrainLogger:
             self.bar.set_postfix(ret=f"{self.last_return:.1f}",
                                  sps=f"{scalars['charts/env_steps_per_s']:.3g}", refresh=False)
 
-    def evaluation(self, trainer, result: dict[str, Any]) -> None:
+    def evaluation(self, trainer, result: dict[str, Any], kind: str = "eval") -> None:
+        """An evaluation front's metrics under tag group `kind` (`eval` or `eval_mocha`)."""
         if not self.enabled:
             return
         step = trainer.env_steps
-        self.writer.add_scalar("eval/hypervolume", result["hypervolume"], step)
-        self.writer.add_scalar("eval/spacing", result["spacing"], step)
-        self.writer.add_scalar("eval/hypervolume_vs_wall_s", result["hypervolume"], int(self.wall_s))
-        self._record({"iteration": trainer.iteration, "env_steps": step, "eval/hypervolume": result["hypervolume"],
-                      "eval/spacing": result["spacing"], "charts/wall_s": self.wall_s})
-        message = f"iteration {trainer.iteration}: eval hypervolume {result['hypervolume']:.4g}, spacing {result['spacing']:.4g}"
+        self.writer.add_scalar(f"{kind}/hypervolume", result["hypervolume"], step)
+        self.writer.add_scalar(f"{kind}/spacing", result["spacing"], step)
+        self.writer.add_scalar(f"{kind}/hypervolume_vs_wall_s", result["hypervolume"], int(self.wall_s))
+        self._record({"iteration": trainer.iteration, "env_steps": step, f"{kind}/hypervolume": result["hypervolume"],
+                      f"{kind}/spacing": result["spacing"], "charts/wall_s": self.wall_s})
+        message = (f"iteration {trainer.iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
+                   f"spacing {result['spacing']:.4g}")
         (self.bar.write if self.bar is not None else print)(message)
 
     def _record(self, row: dict[str, Any]) -> None:

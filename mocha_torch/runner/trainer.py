@@ -30,9 +30,11 @@ twice (SLURM signals every process of a step, and torchrun forwards the signal i
 
 
 def epoch_grid(cfg: TrainConfig, n_obj: int, design_dim: int, epoch: int, device) -> tuple[torch.Tensor, torch.Tensor]:
-    """Epoch `epoch`'s designs [M, D] and trade-offs [K, n_obj], a function of (seed, epoch) alone."""
+    """Epoch `epoch`'s designs [M, D] and trade-offs [K, n_obj], a function of (seed, epoch) alone;
+    the warm-up epochs keep epoch 0's designs."""
     seed = cfg.seed * 1_000_003 + epoch
-    designs = sample_designs(cfg.designs, design_dim, seed=seed, device=device)
+    design_epoch = 0 if epoch < cfg.warmup_epochs else epoch
+    designs = sample_designs(cfg.designs, design_dim, seed=cfg.seed * 1_000_003 + design_epoch, device=device)
     tradeoffs = sample_tradeoffs(cfg.tradeoffs, n_obj, torch.Generator(device=device).manual_seed(seed))
     return designs, tradeoffs
 
@@ -72,10 +74,11 @@ class Trainer:
                                            cfg.network, torch.bfloat16 if cfg.bf16 else torch.float32)
         self.actor, self.critic = actor.to(self.device), critic.to(self.device)
         self.ppo = MOPPO(self.actor, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
-                         reduce_gradients=dist.average_gradients if dist.enabled else None)
+                         reduce_gradients=dist.average_gradients if dist.enabled else None,
+                         trajectory_length=cfg.unroll)
         dist.check_identical(self.ppo.params, "initial network weights")
         self.normalizer = RunningMeanStd(env.obs_dim).to(self.device)
-        T = cfg.unroll
+        T = cfg.rollout_steps
         self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, env.n_obj, self.device)
         self.raw_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # for the normaliser
         self.final_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # raw, for truncations
@@ -93,7 +96,7 @@ class Trainer:
         self.contexts: torch.Tensor | None = None
         self.obs: torch.Tensor | None = None
         self.logger = TrainLogger(self.run_dir, cfg, enabled=dist.is_main)
-        self.evaluator = None
+        self.evaluations: dict = {}  # kind -> FrontEvaluation, made at the first evaluation
         self._stop = False
         self._stop_since = 0.0  # time.monotonic() when stopping began
 
@@ -136,14 +139,14 @@ class Trainer:
         nan = torch.tensor(float("nan"), device=self.device)
         return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
                 "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
-                "reward_per_step": reward_sum / (cfg.unroll * cfg.num_worlds),
+                "reward_per_step": reward_sum / (cfg.rollout_steps * cfg.num_worlds),
                 "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
 
     def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
-        """The `unroll` control steps of a rollout from `obs`, then the values of all its steps;
-        returns the last observation. No random draws, host syncs or new inputs of its own:
+        """The `rollout_steps` control steps of a rollout from `obs`, then the values of all its
+        steps; returns the last observation. No random draws, host syncs or new inputs of its own:
         `GraphedRollout` can capture it."""
-        for t in range(self.cfg.unroll):
+        for t in range(self.cfg.rollout_steps):
             obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
             next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
             self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
@@ -202,8 +205,9 @@ class Trainer:
             while self.iteration < cfg.iterations and not self._stop_agreed():
                 out = self.train_iteration()
                 self.logger.iteration(self, out)
-                if cfg.eval_every and self.iteration % cfg.eval_every == 0 and self.dist.is_main:
-                    self.logger.evaluation(self, self.evaluate_front())
+                for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
+                    if every and self.iteration % every == 0 and self.dist.is_main:
+                        self.logger.evaluation(self, self.evaluate_front(kind), kind)
                 if self.iteration % cfg.checkpoint_every == 0:
                     self.save()
                 if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
@@ -251,25 +255,17 @@ class Trainer:
             for s, h in previous.items():
                 signal.signal(s, h)
 
-    def evaluate_front(self) -> dict[str, Any]:
-        """Deterministic returns of a fixed grid of trade-offs x designs, and their front's metrics."""
-        from mocha_torch.evaluation import PolicyEvaluator
-        from mocha_torch.search.metrics import hypervolume, spacing
-        from mocha_torch.search.pareto import simplex_grid
+    def evaluate_front(self, kind: str = "eval") -> dict[str, Any]:
+        """The front of a fixed evaluation grid: `eval` (ours: the original and Sobol designs x a
+        Das-Dennis grid) or `eval_mocha` (MOCHA's: Sobol designs x sampled trade-offs, the
+        non-dominated cell means); its hypervolume, spacing and cell returns."""
+        from mocha_torch.evaluation import FrontEvaluation, mocha_grid, quick_grid
 
-        cfg = self.cfg
-        tradeoffs = torch.as_tensor(simplex_grid(self.n_obj, cfg.eval_partitions), dtype=torch.float32, device=self.device)
-        designs = torch.cat([
-            torch.full((1, self.env.design_dim), 1 / 3, device=self.device),
-            sample_designs(cfg.eval_designs - 1, self.env.design_dim, seed=12345, device=self.device),
-        ]) if cfg.eval_designs > 1 else torch.full((1, self.env.design_dim), 1 / 3, device=self.device)
-        w = tradeoffs.repeat(designs.shape[0], 1)
-        d = designs.repeat_interleave(tradeoffs.shape[0], dim=0)
-        if self.evaluator is None:
-            self.evaluator = PolicyEvaluator(self.actor, self.normalizer, self.robot, w.shape[0], 1, self.device,
-                                             seed=cfg.seed + 1, steps=cfg.eval_steps)
-        returns = self.evaluator.returns(w, d)[:, 0].cpu().double().numpy()  # [P, n_obj]
-        return {"hypervolume": hypervolume(returns), "spacing": spacing(returns), "returns": returns}
+        if kind not in self.evaluations:
+            grid = (quick_grid if kind == "eval" else mocha_grid)(self.cfg, self.n_obj, self.env.design_dim, self.device)
+            self.evaluations[kind] = FrontEvaluation(grid, self.actor, self.normalizer, self.robot, self.device,
+                                                     seed=self.cfg.seed + 1)
+        return self.evaluations[kind]()
 
     # --- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

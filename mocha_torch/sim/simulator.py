@@ -95,6 +95,10 @@ class BatchedSimulator:
         self.ctrl = wp.to_torch(self.data.ctrl)  # [N, nu]
         self.qacc_warmstart = wp.to_torch(self.data.qacc_warmstart)  # [N, nv]
         self.time = wp.to_torch(self.data.time)  # [N]
+        # From the last substep's forward pass: the actuators' joint forces and the site positions
+        # of the state that substep started from (as after C MuJoCo's mj_step).
+        self.qfrc_actuator = wp.to_torch(self.data.qfrc_actuator)  # [N, nv]
+        self.site_xpos = wp.to_torch(self.data.site_xpos)  # [N, nsite, 3]
         self.overflow = wp.to_torch(self.data.overflow)  # [N] bitmask, sticky until we clear it
         self._graph = None
         self._within_torch_graphs: list = []  # Warp's records of steps captured into torch graphs
