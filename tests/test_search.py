@@ -1,6 +1,7 @@
-"""Tests of mocha_torch.search: metrics, the NSGA-III Design Pareto front, TuRBO."""
+"""Tests of mocha_torch.search: metrics, the NSGA-III Design Pareto front, TuRBO, the presets."""
 
 import math
+from types import SimpleNamespace
 
 import moocore
 import numpy as np
@@ -13,16 +14,24 @@ from pymoo.indicators.spacing import SpacingIndicator
 from mocha_torch.search import (
     SearchResult,
     SimplexRepair,
+    TurboConfig,
+    TurboState,
+    archive_front,
     design_pareto_set,
+    front_metrics,
     hypervolume,
+    initial_population,
     non_dominated,
     project_to_simplex,
     random_search,
+    riesz_directions,
     search_design_front,
     simplex_grid,
     spacing,
+    tradeoffs_with_corners,
     turbo_maximize,
 )
+from mocha_torch.search.turbo import STOP_BUDGET, STOP_COLLAPSED
 
 # ----------------------------------------------------------------------------- metrics
 
@@ -213,29 +222,219 @@ def test_simplex_grid() -> None:
     assert np.all(grid >= 0.0)
 
 
+@pytest.mark.parametrize("n_obj", [2, 3])
+def test_initial_population_pairs_sobol_designs_with_tradeoffs_corners_last(n_obj: int) -> None:
+    pop = initial_population(n_obj, _DESIGN_DIM, 16, seed=0)
+    assert pop.shape == (16, n_obj + _DESIGN_DIM)
+    w, d = pop[:, :n_obj], pop[:, n_obj:]
+    assert np.all(w >= 0.0)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0)
+    np.testing.assert_array_equal(w[-n_obj:], np.eye(n_obj))  # the corners, last
+    assert not np.any(np.isclose(w[:-n_obj], 1.0))  # the others Dirichlet(1) draws
+    # 16 scrambled Sobol points: every coordinate has exactly one point in each [k/16, (k+1)/16)
+    assert np.all((d >= 0.0) & (d < 1.0))
+    for column in d.T:
+        assert sorted(np.floor(column * 16).astype(int)) == list(range(16))
+    np.testing.assert_array_equal(initial_population(n_obj, _DESIGN_DIM, 16, seed=0), pop)
+    assert not np.array_equal(initial_population(n_obj, _DESIGN_DIM, 16, seed=1), pop)
+
+
+def test_tradeoffs_with_corners_needs_room_for_the_corners() -> None:
+    assert tradeoffs_with_corners(np.random.default_rng(0), 3, 3).tolist() == np.eye(3).tolist()
+    with pytest.raises(ValueError, match="cannot hold the 3 simplex corners"):
+        tradeoffs_with_corners(np.random.default_rng(0), 2, 3)
+
+
+def test_riesz_directions_one_per_population_slot() -> None:
+    # 7 is no Das-Dennis count for 3 objectives (3, 6, 10, ...): Riesz s-energy takes any
+    directions = riesz_directions(3, 7)
+    assert directions.shape == (7, 3)
+    assert np.all(directions >= 0.0)
+    np.testing.assert_allclose(directions.sum(axis=1), 1.0)
+    assert len(np.unique(directions.round(6), axis=0)) == 7
+
+
+def test_nsga3_evaluates_the_initial_population_then_pop_size_offspring_per_generation() -> None:
+    batches: list[torch.Tensor] = []
+
+    def evaluate(tradeoffs: torch.Tensor, designs: torch.Tensor) -> torch.Tensor:
+        batches.append(torch.cat([tradeoffs, designs], dim=1))
+        return _sphere_problem(tradeoffs, designs)
+
+    result = search_design_front(evaluate, 3, _DESIGN_DIM, pop_size=12, generations=3, seed=4)
+    assert [len(b) for b in batches] == [12, 12, 12] and len(result.returns) == 36
+    np.testing.assert_array_equal(batches[0].numpy(), initial_population(3, _DESIGN_DIM, 12, seed=4))
+
+
+def test_archive_front_is_the_non_dominated_set_of_every_evaluation() -> None:
+    # Hand-computed: (1, 3), (2, 2) twice and (3, 0.5) are non-dominated; (1, 1) and (0.5, 2.9) are not.
+    returns = np.array([[1.0, 3.0], [2.0, 2.0], [1.0, 1.0], [3.0, 0.5], [2.0, 2.0], [0.5, 2.9]])
+    archive = SearchResult(tradeoffs=np.zeros((6, 2)), designs=np.zeros((6, 1)), returns=returns)
+    assert archive_front(archive).tolist() == [0, 1, 3, 4]
+    # Staircase: x in [0, 1] up to 3, [1, 2] up to 2, [2, 3] up to 0.5.
+    assert front_metrics(returns) == {"hypervolume": pytest.approx(5.5), "spacing": spacing(returns[[0, 1, 3]]),
+                                      "size": 4}
+
+
+def test_search_seed_scores_both_fronts_and_the_summary_holds_them() -> None:
+    from mocha_torch.search.design_front import ParetoConfig, search_seed, summarize
+
+    class SphereReturns:  # a PolicyReturns stand-in: the synthetic problem, no rollouts
+        robot = SimpleNamespace(n_obj=2, design_dim=_DESIGN_DIM, name="sphere")
+
+        def __call__(self, tradeoffs, designs):
+            return _sphere_problem(torch.as_tensor(tradeoffs), torch.as_tensor(designs)).numpy()
+
+    cfg = ParetoConfig(pop_size=16, generations=3, eval_points=10, seeds=(0,))
+    seed = search_seed(SphereReturns(), cfg, 0, progress=lambda _: None)
+    returns = seed["archive"].returns
+    assert len(returns) == seed["evaluations"] == 48
+    brute = [i for i, r in enumerate(returns) if not np.any(np.all(returns >= r, axis=1) & np.any(returns > r, axis=1))]
+    assert archive_front(seed["archive"]).tolist() == brute
+    assert seed["archive_front"]["nsga3"] == front_metrics(returns)
+    assert seed["archive_front"]["random"] == front_metrics(seed["random_archive"].returns)
+    dps = seed["design_pareto_set"]["nsga3"]
+    assert len(dps["w_star"]) == 10 and dps["metrics"] == front_metrics(dps["returns"])
+    summary = summarize([seed])
+    for front, methods in (("archive_front", ("nsga3", "random")), ("design_pareto_set", ("nsga3", "random", "tied"))):
+        for method in methods:
+            assert set(summary[front][method]) == {"hypervolume", "spacing", "size"}
+    assert summary["archive_front"]["nsga3"]["hypervolume"]["values"] == [front_metrics(returns)["hypervolume"]]
+    assert summary["nsga3"] == summary["design_pareto_set"]["nsga3"]  # where benchmarks/ read it
+    with pytest.raises(ValueError, match="--pop-size must be at least the 2 objectives"):
+        search_seed(SphereReturns(), ParetoConfig(pop_size=1), 0)
+
+
+def test_generalist_tradeoffs_dirichlet_draws_then_the_corners() -> None:
+    from mocha_torch.search.generalist import generalist_tradeoffs
+
+    for n_obj in (2, 3):
+        w = generalist_tradeoffs(32, n_obj)
+        assert w.shape == (32, n_obj) and np.all(w >= 0.0)
+        np.testing.assert_allclose(w.sum(axis=1), 1.0)
+        np.testing.assert_array_equal(w[-n_obj:], np.eye(n_obj))
+        np.testing.assert_array_equal(w[:-n_obj], np.random.default_rng(0).dirichlet(np.ones(n_obj), 32 - n_obj))
+    np.testing.assert_array_equal(generalist_tradeoffs(32, 3), generalist_tradeoffs(32, 3))  # fixed
+
+
+# ----------------------------------------------------------------------------- presets
+
+
+def _search_args(*options: str):
+    from mocha_torch.cli import build_parser
+
+    return build_parser().parse_args(["pareto", "RUN_DIR", *options])
+
+
+def test_presets_follow_the_device_and_options_override_them(monkeypatch) -> None:
+    from mocha_torch.cli import search_config
+    from mocha_torch.search.design_front import ParetoConfig
+    from mocha_torch.search.generalist import GeneralistConfig
+    from mocha_torch.search.presets import preset_config, preset_name
+
+    gpu, cpu = ParetoConfig(), preset_config(ParetoConfig, "cpu")
+    assert (gpu.pop_size, gpu.generations, gpu.trials, gpu.steps) == (1024, 32, 1, 500)  # the authors' budget
+    assert cpu.pop_size * cpu.generations < gpu.pop_size * gpu.generations
+    g = GeneralistConfig()
+    assert (g.batch, g.n_init, g.tradeoffs, g.steps, g.trials) == (16, 16, 32, 200, 1)
+    assert TurboConfig() == TurboConfig(length_init=0.8, length_min=0.5**7, length_max=1.6, success_tolerance=10,
+                                        n_candidates=2000, restarts=False)
+    assert preset_name("cpu") == "cpu" and preset_name(torch.device("cuda:1")) == "gpu"
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert search_config(_search_args(), ParetoConfig) == cpu
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert search_config(_search_args(), ParetoConfig) == gpu
+    assert search_config(_search_args("--device", "cpu"), ParetoConfig) == cpu
+    overridden = search_config(_search_args("--device", "cpu", "--pop-size", "32", "--seeds", "1", "2"), ParetoConfig)
+    assert overridden == preset_config(ParetoConfig, "cpu", pop_size=32, seeds=(1, 2))
+    assert search_config(_search_args("--steps", "50"), ParetoConfig, "cpu").steps == 50
+    with pytest.raises(ValueError, match="--generations must be a positive integer, got 0"):
+        search_config(_search_args("--generations", "0"), ParetoConfig)
+
+
+def test_pareto_help_names_both_presets_defaults() -> None:
+    from mocha_torch.cli import build_parser
+
+    text = build_parser().commands["pareto"].format_help()
+    assert "default gpu 1024, cpu 128" in " ".join(text.split())
+
+
 # ----------------------------------------------------------------------------- TuRBO
 
 _HARTMANN_MAX = 3.32237
+_HARTMANN_LOCAL_MAX = 3.20316
+"""Hartmann-6's second-best local maximum."""
+_FAST = TurboConfig(n_candidates=200)
+"""The defaults with fewer Thompson-sampling candidates, for speed. The TuRBO tests run on one
+torch thread (`one_thread`): the GP fits' small operations slow down many times over with two
+threads on two busy cores."""
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_turbo_finds_hartmann6_maximum(seed: int) -> None:
+def _bowl(X: torch.Tensor) -> torch.Tensor:
+    return -((X - 0.3) ** 2).sum(dim=1)
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_turbo_state_doubles_after_successes_and_halves_after_failures() -> None:
+    config = TurboConfig()
+    state = TurboState(config, failure_tolerance=1, best_value=0.0, length=config.length_init)
+    for value in range(1, 10):
+        state.update(torch.tensor([float(value)]))
+    assert state.length == 0.8  # 9 successes in a row
+    state.update(torch.tensor([10.0]))
+    assert state.length == 1.6 and state.success_counter == 0  # the 10th doubles it
+    state.update(torch.tensor([20.0]))
+    state.update(torch.tensor([5.0]))  # a success breaks, a failure halves at once
+    assert state.length == 0.8 and state.failure_counter == 0
+    for _ in range(7):
+        state.update(torch.tensor([0.0]))
+    assert state.length == 0.8 / 2**7 and state.collapsed  # 0.00625 < 0.5^7 = 0.0078125
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_turbo_stops_when_the_trust_region_collapses() -> None:
+    seen: list[int] = []
+    best_x, best_y, history = turbo_maximize(_bowl, dim=2, budget=1000, batch_size=4, seed=0,
+                                             config=TurboConfig(n_init=4, n_candidates=200),
+                                             callback=lambda n, y, state: seen.append(n))
+    assert history.stopped == STOP_COLLAPSED and history.length < 0.5**7
+    assert len(history.Y) < 1000 and seen == list(range(4, len(history.Y) + 1, 4))
+    assert len(seen) >= 8  # the Sobol design, then at least 7 halvings from 0.8
+    assert best_y > -1e-3 and torch.all(history.run == 0)
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_turbo_stops_at_the_budget() -> None:
+    _, _, history = turbo_maximize(_bowl, dim=2, budget=10, batch_size=4, seed=0, config=TurboConfig(n_candidates=200))
+    assert len(history.Y) == 10 and history.stopped == STOP_BUDGET
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_turbo_with_restarts_spends_the_budget_over_several_runs() -> None:
+    # length_min 0.25: a run ends at its second failed batch (0.8 -> 0.4 -> 0.2)
+    config = TurboConfig(n_init=4, n_candidates=200, length_min=0.25, restarts=True)
+    _, _, history = turbo_maximize(_bowl, dim=2, budget=40, batch_size=4, seed=0, config=config)
+    assert len(history.Y) == 40 and history.stopped == STOP_BUDGET and history.run.max() >= 1
+
+
+@pytest.mark.usefixtures("one_thread")
+def test_turbo_climbs_hartmann6_to_one_of_its_two_best_maxima() -> None:
     hartmann = Hartmann(dim=6, negate=True)
-    best_x, best_y, history = turbo_maximize(hartmann, dim=6, budget=200, batch_size=8, seed=seed)
-    assert len(history.Y) <= 200
-    assert best_y >= _HARTMANN_MAX - 0.1
+    best_x, best_y, history = turbo_maximize(hartmann, dim=6, budget=1000, batch_size=8, seed=0,
+                                             config=TurboConfig(n_init=8, n_candidates=500))
+    assert history.stopped == STOP_COLLAPSED and len(history.Y) < 300
+    assert best_y >= _HARTMANN_LOCAL_MAX - 1e-3 and best_y <= _HARTMANN_MAX
     assert best_y == pytest.approx(hartmann(best_x.unsqueeze(0)).item())
     assert torch.all((history.X >= 0.0) & (history.X <= 1.0))
 
 
+@pytest.mark.usefixtures("one_thread")
 def test_turbo_is_deterministic_and_leaves_global_rng() -> None:
-    def f(X: torch.Tensor) -> torch.Tensor:
-        return -((X - 0.3) ** 2).sum(dim=1)
-
     rng_state = torch.get_rng_state()
-    first = turbo_maximize(f, dim=2, budget=24, batch_size=4, seed=7)
+    first = turbo_maximize(_bowl, dim=2, budget=24, batch_size=4, seed=7, config=_FAST)
     assert torch.equal(torch.get_rng_state(), rng_state)
-    second = turbo_maximize(f, dim=2, budget=24, batch_size=4, seed=7)
+    second = turbo_maximize(_bowl, dim=2, budget=24, batch_size=4, seed=7, config=_FAST)
     assert torch.equal(first[2].X, second[2].X) and first[1] == second[1]
     assert len(first[2].Y) == 24
 

@@ -6,44 +6,67 @@ import json
 import shutil
 import subprocess
 import sys
+from itertools import combinations
 from pathlib import Path
 
 import mujoco
 import pytest
+import torch
 
+from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.runner import Trainer
 from mocha_torch.runner.config import build_config
+
+OBJECTIVES = list(get_robot("cheetah").objective_names)
+TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "eval_every": 0,
+        "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2, "network.encoder_hidden": (16, 16),
+        "network.embedding_dim": 8, "network.base_hidden": (16, 16)}
+STEPS_PER_ITERATION = build_config(TINY).steps_per_iteration
+PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "30"]
+GENERALIST_TINY = ["--budget", "8", "--batch", "4", "--n-init", "4", "--tradeoffs", "4", "--front-tradeoffs", "5",
+                   "--steps", "30", "--front-steps", "30"]
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     path = tmp_path_factory.mktemp("e2e") / "run"
-    cfg = build_config({
-        "robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8,
-        "steps": 2 * 2 * 4 * 2 * 8, "eval_every": 0, "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2,
-        "network.encoder_hidden": (16, 16), "network.embedding_dim": 8, "network.base_hidden": (16, 16),
-    })
-    Trainer(cfg, path).run()
+    Trainer(build_config({**TINY, "steps": 2 * STEPS_PER_ITERATION}), path).run()  # two iterations
     return path
 
 
-def test_pareto_writes_the_front_designs_and_plots(run_dir, capsys):
-    main(["pareto", str(run_dir), "--pop-size", "8", "--generations", "2", "--trials", "1",
-          "--eval-points", "10", "--steps", "30", "--seeds", "0", "1"])
-    assert "Design Pareto front: hypervolume" in capsys.readouterr().out
+def test_pareto_writes_both_fronts_the_designs_and_plots(run_dir, capsys):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    main(["pareto", str(run_dir), *PARETO_TINY, "--seeds", "0", "1"])
+    printed = capsys.readouterr().out
+    assert "budget (cpu): population 8 x 2 generations (16 evaluations), 1 rollout of 30 steps, 2 seeds" in printed
+    assert "archive front (every evaluation): hypervolume" in printed and "Design Pareto set (re-evaluated)" in printed
     out = run_dir / "pareto"
     summary = json.loads((out / "summary.json").read_text())
-    assert len(summary["per_seed"]) == 2 and summary["nsga3"]["hypervolume"]["mean"] > 0
-    assert {"random", "tied", "w_distance", "search_seconds"} <= set(summary)
+    assert len(summary["per_seed"]) == 2 and summary["per_seed"][0]["evaluations"] == 16
+    for front, methods in (("archive_front", {"nsga3", "random"}), ("design_pareto_set", {"nsga3", "random", "tied"})):
+        assert methods <= set(summary[front]) and methods <= set(summary["per_seed"][1][front])
+        assert all(set(summary[front][m]) == {"hypervolume", "spacing", "size"} for m in methods)
+    assert summary["archive_front"]["nsga3"]["hypervolume"]["mean"] > 0
+    assert summary["design_pareto_set"]["nsga3"]["size"]["mean"] <= 10  # at most one point per w*
+    assert {"w_distance"} <= set(summary["design_pareto_set"]) and len(summary["search_seconds"]) == 2
     rows = list(csv.DictReader(open(out / "front.csv")))
     assert len(rows) == 10  # one per evaluation trade-off
-    assert {"w_star_run", "w_tilde_energy", "d_bthigh", "scale_ffoot", "length_m_bshin", "return_height"} <= set(rows[0])
-    assert json.loads((out / "front.json").read_text())["objectives"] == ["run", "height", "energy"]
+    assert {"w_star_run", f"w_tilde_{OBJECTIVES[1]}", "d_bthigh", "scale_ffoot", "length_m_bshin",
+            f"return_{OBJECTIVES[2]}"} <= set(rows[0])
+    archive_rows = list(csv.DictReader(open(out / "archive_front.csv")))  # the best seed's archive front
+    best = summary["per_seed"][[s["seed"] for s in summary["per_seed"]].index(summary["best_seed"])]
+    assert len(archive_rows) == best["archive_front"]["nsga3"]["size"] and "w_star_run" not in archive_rows[0]
+    assert json.loads((out / "front.json").read_text())["objectives"] == OBJECTIVES
     designs = sorted((out / "designs").glob("*.xml"))
     assert designs and all(mujoco.MjModel.from_xml_path(str(p)).nu == 6 for p in designs)
-    for png in ("front.png", "front_run_height.png", "front_run_energy.png", "front_height_energy.png", "link_scales.png"):
+    slices = [f"front_{a}_{b}.png" for a, b in combinations(OBJECTIVES, 2)]
+    for png in ("front.png", *slices, "link_scales.png"):
         assert (out / png).stat().st_size > 1000, png
+    events = EventAccumulator(str(run_dir / "tensorboard"))
+    events.Reload()
+    assert {"search/archive_front_hypervolume", "search/pareto_hypervolume"} <= set(events.Tags()["scalars"])
 
 
 def test_pareto_hands_over_every_seed_but_the_last_as_it_finishes(run_dir):
@@ -54,36 +77,60 @@ def test_pareto_hands_over_every_seed_but_the_last_as_it_finishes(run_dir):
     cfg = ParetoConfig(pop_size=8, generations=1, trials=1, eval_points=10, steps=10, seeds=(0, 1, 2))
     result = design_front(load_run(run_dir), cfg, progress=lambda _: None, on_seed=partials.append)
     assert [[s["seed"] for s in p["seeds"]] for p in partials] == [[0], [0, 1]]
-    assert partials[0]["summary"]["nsga3"]["hypervolume"]["values"] == [result["summary"]["nsga3"]["hypervolume"]["values"][0]]
+    for front in ("archive_front", "design_pareto_set"):
+        first = partials[0]["summary"][front]["nsga3"]["hypervolume"]["values"]
+        assert first == result["summary"][front]["nsga3"]["hypervolume"]["values"][:1]
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="the cpu preset is the default only without a GPU")
+@pytest.mark.parametrize("command", ["pareto", "generalist"])
+def test_without_a_gpu_the_cpu_budget_is_chosen_and_printed(run_dir, command, capsys):
+    from mocha_torch.cli import _search_run, build_parser
+    from mocha_torch.search.design_front import ParetoConfig
+    from mocha_torch.search.generalist import GeneralistConfig
+    from mocha_torch.search.presets import preset_config
+
+    cls, option = {"pareto": (ParetoConfig, "--pop-size"), "generalist": (GeneralistConfig, "--batch")}[command]
+    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, option)
+    assert cfg == preset_config(cls, "cpu")
+    assert capsys.readouterr().out == f"budget (cpu): {cfg.describe()}; pass {option} etc. to change it\n"
+    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir), "--steps", "7"]), cls, option)
+    assert cfg == preset_config(cls, "cpu", steps=7) and "of 7 steps" in capsys.readouterr().out
 
 
 def test_generalist_writes_the_generalist_and_specialists(run_dir, capsys):
-    main(["generalist", str(run_dir), "--budget", "8", "--batch", "4", "--partitions", "1", "--trials", "1",
-          "--steps", "30"])
-    assert "fixed-design front hypervolumes" in capsys.readouterr().out
+    main(["generalist", str(run_dir), *GENERALIST_TINY])
+    printed = capsys.readouterr().out
+    assert "budget (cpu): TuRBO batches of 4 designs after 4 Sobol designs" in printed
+    assert "fixed-design front hypervolumes" in printed
     out = run_dir / "generalist"
     summary = json.loads((out / "generalist.json").read_text())
     labels = [d["label"] for d in summary["designs"]]
-    assert labels == ["generalist", "original", "run specialist", "height specialist", "energy specialist"]
+    assert labels == ["generalist", "original", *(f"{name} specialist" for name in OBJECTIVES)]
     for label in labels:
         assert mujoco.MjModel.from_xml_path(str(out / f"{label.replace(' ', '_')}.xml")).nu == 6
-    assert summary["evaluated"] == 8 and (out / "designs.csv").exists()
-    assert (out / "fronts.png").stat().st_size > 1000
+    assert summary["evaluated"] <= 8 and summary["stopped"] in ("trust region collapsed", "evaluation budget")
+    assert summary["tradeoffs"][-3:] == [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    assert (out / "designs.csv").exists() and (out / "fronts.png").stat().st_size > 1000
+
+
+def test_generalist_refuses_too_few_tradeoffs_for_the_corners(run_dir):
+    with pytest.raises(SystemExit, match="--tradeoffs must be at least the 3 objectives of cheetah"):
+        main(["generalist", str(run_dir), *GENERALIST_TINY, "--tradeoffs", "2"])
 
 
 def test_evaluate_prints_returns_with_standard_errors(run_dir, capsys):
     main(["evaluate", str(run_dir), "--design", "0.5,0.5,0.5,0.5,0.5,0.5", "--tradeoff", "0.2,0.3,0.5",
           "--trials", "3", "--steps", "20"])
     lines = capsys.readouterr().out.strip().splitlines()
-    assert [line.split(":")[0].strip() for line in lines] == ["run", "height", "energy"]
+    assert [line.split(":")[0].strip() for line in lines] == OBJECTIVES
     assert all("+-" in line and "standard error over 3 rollouts" in line for line in lines)
 
 
 def test_search_metrics_reach_tensorboard(run_dir):
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-    main(["generalist", str(run_dir), "--budget", "4", "--batch", "4", "--partitions", "1", "--trials", "1",
-          "--steps", "10"])
+    main(["generalist", str(run_dir), *GENERALIST_TINY, "--budget", "4", "--steps", "10"])
     events = EventAccumulator(str(run_dir / "tensorboard"))
     events.Reload()
     assert "search/generalist_hypervolume" in events.Tags()["scalars"]
@@ -97,7 +144,8 @@ def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_pa
     assert done.returncode == 0, done.stderr
     saved = json.loads((run_dir / "front_over_training.json").read_text())
     # two iterations, each kept; the final checkpoint.pt is iteration 2 again and is not searched twice
-    assert [r["iteration"] for r in saved["rows"]] == [1, 2] and [r["env_steps"] for r in saved["rows"]] == [128, 256]
+    assert [r["iteration"] for r in saved["rows"]] == [1, 2]
+    assert [r["env_steps"] for r in saved["rows"]] == [STEPS_PER_ITERATION, 2 * STEPS_PER_ITERATION]
     assert all(r["hypervolume"] > 0 for r in saved["rows"]) and (tmp_path / "curves.png").stat().st_size > 1000
     history = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
     assert saved["rows"][1]["wall_s"] == [r for r in history if r["iteration"] == 2][0]["charts/wall_s"]

@@ -1,38 +1,56 @@
 """`mocha-torch pareto`: the Design Pareto front of a trained run, against random search.
 
-For each seed: NSGA-III over `(w~, d)` records every evaluated candidate; the Design
-Pareto set maps each evaluation trade-off `w*` (a dense Das-Dennis grid) to the archive's
-`argmax w* . R`; the chosen pairs are re-evaluated on fresh rollouts, and hypervolume
-(reference 0) and spacing are computed on the non-dominated set of those returns. Random
-search with the same number of evaluations goes through the same selection. "Tied"
-re-evaluates each chosen design conditioned on `w*` itself instead of its `w~`.
+For each seed, NSGA-III over `(w~, d)` records every evaluated candidate (the archive), and
+the search is scored two ways:
+
+- the archive front (the MOCHA authors' front): the non-dominated set of every return the
+  search evaluated, over all its generations; hypervolume (reference 0), spacing and size;
+- the Design Pareto set (ours, stricter): each evaluation trade-off `w*` (a Das-Dennis grid)
+  picks the archive's `argmax w* . R`, the chosen pairs are re-evaluated on fresh rollouts,
+  and the metrics are those of the re-evaluated returns. "Tied" re-evaluates each chosen
+  design conditioned on `w*` itself instead of its `w~`.
+
+Random search with the same number of evaluations goes through both.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 
 from envs.parametric import design_to_scales
 from mocha_torch.runner.run import Run
-from mocha_torch.search.metrics import hypervolume, non_dominated, spacing
+from mocha_torch.search.metrics import front_metrics
 from mocha_torch.search.objective import PolicyReturns
 from mocha_torch.search.pareto import (
-    SearchResult, das_dennis_partitions, design_pareto_set, random_search, search_design_front, simplex_grid,
+    SearchResult, archive_front, das_dennis_partitions, design_pareto_set, random_search, search_design_front,
+    simplex_grid,
 )
+
+METRICS = ("hypervolume", "spacing", "size")
+"""What `front_metrics` gives for each front, and `summary.json` for each method."""
 
 
 @dataclass
 class ParetoConfig:
-    """Options of `mocha-torch pareto`."""
+    """Options of `mocha-torch pareto`; the defaults are the `gpu` preset, the MOCHA authors' budget."""
 
-    pop_size: int = 128
-    """NSGA-III population (every generation is one batched rollout of pop_size x trials worlds)."""
-    generations: int = 30
-    """NSGA-III generations; random search gets pop_size x generations evaluations too."""
-    trials: int = 4
+    PRESETS: ClassVar[dict[str, dict]] = {
+        "gpu": {},
+        # About 2 minutes on 2 CPU cores for the cpu training preset's networks (docs/search.md).
+        "cpu": {"pop_size": 128, "generations": 8, "steps": 200},
+    }
+
+    pop_size: int = 1024
+    """NSGA-III population, offspring per generation and Riesz reference directions; every
+    batch of pop_size x trials worlds is one batched rollout."""
+    generations: int = 32
+    """Batches of pop_size evaluations: the initial population, then generations - 1 generations
+    of offspring. Random search gets pop_size x generations evaluations too."""
+    trials: int = 1
     """Rollouts per candidate (reset noise differs); the objective is their mean return."""
     eval_points: int = 100
     """About this many evaluation trade-offs w* (a Das-Dennis grid) define the Design Pareto set."""
@@ -41,10 +59,12 @@ class ParetoConfig:
     steps: int = 500
     """Episode length of every rollout."""
 
-
-def front_metrics(returns: np.ndarray) -> dict[str, float]:
-    nd = returns[non_dominated(returns)]
-    return {"hypervolume": hypervolume(returns), "spacing": spacing(returns), "front_size": int(len(nd))}
+    def describe(self) -> str:
+        """The search's size in words, as `mocha-torch pareto` prints it."""
+        rollouts = "1 rollout" if self.trials == 1 else f"{self.trials} rollouts"
+        return (f"population {self.pop_size} x {self.generations} generations "
+                f"({self.pop_size * self.generations} evaluations), {rollouts} of {self.steps} steps, "
+                f"{len(self.seeds)} seed{'s' if len(self.seeds) > 1 else ''}")
 
 
 def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: PolicyReturns,
@@ -63,6 +83,31 @@ def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: 
     return result
 
 
+def search_seed(objective: PolicyReturns, cfg: ParetoConfig, seed: int, progress=print) -> dict:
+    """One seed's NSGA-III search and random search, scored by both fronts."""
+    n_obj, dim = objective.robot.n_obj, objective.robot.design_dim
+    if cfg.pop_size < n_obj:
+        raise ValueError(f"--pop-size must be at least the {n_obj} objectives of {objective.robot.name} (the initial "
+                         f"population holds the simplex corners), got {cfg.pop_size}; use --pop-size {n_obj} or more")
+    w_star = simplex_grid(n_obj, das_dennis_partitions(n_obj, cfg.eval_points))
+    start = time.perf_counter()
+
+    def report(generation, archive):
+        best = front_metrics(archive.returns)
+        progress(f"seed {seed} generation {generation}/{cfg.generations}: {len(archive.returns)} evaluated, "
+                 f"archive front hypervolume {best['hypervolume']:.4g} ({best['size']} points)")
+
+    archive = search_design_front(objective, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report)
+    search_s = time.perf_counter() - start
+    random = random_search(objective, n_obj, dim, len(archive.returns), seed)
+    return {"seed": seed, "search_s": search_s, "evaluations": len(archive.returns),
+            "archive": archive, "random_archive": random,
+            "archive_front": {"nsga3": front_metrics(archive.returns), "random": front_metrics(random.returns)},
+            "design_pareto_set": {"nsga3": select_and_reevaluate(archive, w_star, objective, tied=True),
+                                  "random": select_and_reevaluate(random, w_star, objective)},
+            "total_s": time.perf_counter() - start}
+
+
 def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> dict:
     """Run the searches for every seed; returns per-seed results and a summary.
 
@@ -76,45 +121,42 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> d
 
     for seed in cfg.seeds:
         objective = PolicyReturns(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
-        n_obj, dim = objective.robot.n_obj, objective.robot.design_dim
-        w_star = simplex_grid(n_obj, das_dennis_partitions(n_obj, cfg.eval_points))
-        start = time.perf_counter()
-
-        def report(generation, archive):
-            best = front_metrics(archive.returns)
-            progress(f"seed {seed} generation {generation}/{cfg.generations}: {len(archive.returns)} evaluated, "
-                     f"archive hypervolume {best['hypervolume']:.4g}")
-
-        archive = search_design_front(objective, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report)
-        search_s = time.perf_counter() - start
-        nsga = select_and_reevaluate(archive, w_star, objective, tied=True)
-        random = select_and_reevaluate(random_search(objective, n_obj, dim, len(archive.returns), seed), w_star, objective)
-        seeds.append({"seed": seed, "search_s": search_s, "total_s": time.perf_counter() - start,
-                      "evaluations": len(archive.returns), "nsga3": nsga, "random": random, "archive": archive})
-        m = nsga["metrics"]
-        progress(f"seed {seed}: NSGA-III hypervolume {m['hypervolume']:.4g}, spacing {m['spacing']:.4g} | "
-                 f"random {random['metrics']['hypervolume']:.4g} | tied w~=w* {nsga['tied_metrics']['hypervolume']:.4g} "
-                 f"| {search_s:.0f} s")
+        seeds.append(search_seed(objective, cfg, seed, progress))
+        front, dps = seeds[-1]["archive_front"], seeds[-1]["design_pareto_set"]
+        progress(f"seed {seed}: archive front hypervolume {front['nsga3']['hypervolume']:.4g} "
+                 f"(random {front['random']['hypervolume']:.4g}) | Design Pareto set "
+                 f"{dps['nsga3']['metrics']['hypervolume']:.4g} (random {dps['random']['metrics']['hypervolume']:.4g}, "
+                 f"tied w~=w* {dps['nsga3']['tied_metrics']['hypervolume']:.4g}) | {seeds[-1]['search_s']:.0f} s")
         if on_seed is not None and len(seeds) < len(cfg.seeds):
             on_seed(result())
     return result()
 
 
+def seed_metrics(seed: dict) -> dict:
+    """One seed's metrics by front and method, as `summary.json` lists them."""
+    dps = seed["design_pareto_set"]
+    return {"archive_front": seed["archive_front"],
+            "design_pareto_set": {"nsga3": dps["nsga3"]["metrics"], "random": dps["random"]["metrics"],
+                                  "tied": dps["nsga3"]["tied_metrics"]}}
+
+
 def summarize(seeds: list[dict]) -> dict:
-    def spread(key, method="nsga3", metrics="metrics"):
-        values = np.array([s[method][metrics][key] for s in seeds])
+    """Mean, standard deviation and per-seed values of every metric of every front and method."""
+    def spread(values) -> dict:
+        values = np.asarray(values, dtype=np.float64)
         return {"mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
                 "values": values.tolist()}
 
-    distances = np.concatenate([s["nsga3"]["w_distance"] for s in seeds])
-    return {
-        "nsga3": {k: spread(k) for k in ("hypervolume", "spacing")},
-        "random": {k: spread(k, "random") for k in ("hypervolume", "spacing")},
-        "tied": {k: spread(k, "nsga3", "tied_metrics") for k in ("hypervolume", "spacing")},
-        "w_distance": {"mean": float(distances.mean()), "median": float(np.median(distances)),
-                       "max": float(distances.max())},
-        "search_seconds": [s["search_s"] for s in seeds],
-    }
+    per_seed = [seed_metrics(s) for s in seeds]
+    summary = {front: {method: {k: spread([m[front][method][k] for m in per_seed]) for k in METRICS}
+                       for method in methods}
+               for front, methods in per_seed[0].items()}
+    distances = np.concatenate([s["design_pareto_set"]["nsga3"]["w_distance"] for s in seeds])
+    summary["design_pareto_set"]["w_distance"] = {"mean": float(distances.mean()),
+                                                  "median": float(np.median(distances)), "max": float(distances.max())}
+    # The Design Pareto set's metrics, at the top level too, where benchmarks/run_files.py reads them.
+    summary |= {method: summary["design_pareto_set"][method] for method in ("nsga3", "random", "tied")}
+    return summary | {"search_seconds": [s["search_s"] for s in seeds]}
 
 
 def design_columns(robot, d: np.ndarray) -> dict[str, float]:
@@ -126,14 +168,24 @@ def design_columns(robot, d: np.ndarray) -> dict[str, float]:
     return row
 
 
-def front_rows(result: dict, robot) -> list[dict]:
-    """One row per evaluation trade-off: w*, w~, the design, returns (for JSON and CSV)."""
+def candidate_row(robot, w_tilde: np.ndarray, design: np.ndarray, returns: np.ndarray) -> dict[str, float]:
+    """One evaluated candidate: its w~, its design (`design_columns`) and its returns."""
     names = robot.objective_names
-    rows = []
-    for e in range(len(result["w_star"])):
-        row = {f"w_star_{n}": float(v) for n, v in zip(names, result["w_star"][e])}
-        row |= {f"w_tilde_{n}": float(v) for n, v in zip(names, result["w_tilde"][e])}
-        row |= design_columns(robot, result["designs"][e])
-        row |= {f"return_{n}": float(v) for n, v in zip(names, result["returns"][e])}
-        rows.append(row)
-    return rows
+    row = {f"w_tilde_{n}": float(v) for n, v in zip(names, w_tilde)}
+    row |= design_columns(robot, design)
+    return row | {f"return_{n}": float(v) for n, v in zip(names, returns)}
+
+
+def front_rows(result: dict, robot) -> list[dict]:
+    """One row per evaluation trade-off of a Design Pareto set: w*, then `candidate_row` with
+    the re-evaluated returns (for JSON and CSV)."""
+    names = robot.objective_names
+    return [{f"w_star_{n}": float(v) for n, v in zip(names, result["w_star"][e])}
+            | candidate_row(robot, result["w_tilde"][e], result["designs"][e], result["returns"][e])
+            for e in range(len(result["w_star"]))]
+
+
+def archive_front_rows(archive: SearchResult, robot) -> list[dict]:
+    """One `candidate_row` per entry of the archive front, with the returns the search saw."""
+    return [candidate_row(robot, archive.tradeoffs[i], archive.designs[i], archive.returns[i])
+            for i in archive_front(archive)]

@@ -1,15 +1,19 @@
 """`mocha-torch generalist`: the design whose own fixed-design front is best, with TuRBO.
 
 A candidate design `d` is scored by the hypervolume (reference 0) of the returns of
-`H(w, d)` over a fixed batch of trade-offs `w` (a Das-Dennis grid, corners included);
-TuRBO evaluates `batch` candidates at a time, all their trade-offs in one batched rollout.
-The specialists are the evaluated designs with the best return at each simplex corner.
+`H(w, d)` over a fixed set of trade-offs `w` (`generalist_tradeoffs`: Dirichlet(1) draws
+and the simplex corners); TuRBO evaluates `batch` candidates at a time, all their
+trade-offs in one batched rollout, until its trust region collapses. The specialists are
+the evaluated designs with the best return at each simplex corner. The generalist, the
+original robot and the specialists are then re-evaluated on fresh rollouts over a larger
+trade-off set, their fixed-design fronts.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 import numpy as np
 import torch
@@ -17,26 +21,56 @@ import torch
 from mocha_torch.runner.run import Run
 from mocha_torch.search.metrics import hypervolume
 from mocha_torch.search.objective import PolicyReturns
-from mocha_torch.search.pareto import simplex_grid
-from mocha_torch.search.turbo import turbo_maximize
+from mocha_torch.search.pareto import tradeoffs_with_corners
+from mocha_torch.search.turbo import TurboConfig, turbo_maximize
+
+TRADEOFF_SEED = 0
+"""Seed of `numpy.random.default_rng` that draws the fixed trade-off sets."""
 
 
 @dataclass
 class GeneralistConfig:
-    """Options of `mocha-torch generalist`."""
+    """Options of `mocha-torch generalist`; the defaults are the `gpu` preset, the MOCHA authors'
+    settings (but `budget`, ours)."""
 
-    budget: int = 96
-    """Designs TuRBO evaluates in all."""
-    batch: int = 8
-    """Designs per TuRBO batch (one batched rollout)."""
-    partitions: int = 0
-    """Das-Dennis partitions of the trade-off batch per design (0: 4 for 3 objectives, 9 for 2)."""
-    trials: int = 2
+    PRESETS: ClassVar[dict[str, dict]] = {
+        "gpu": {},
+        # About 2 minutes on 2 CPU cores for the cpu training preset's networks (docs/search.md).
+        "cpu": {"batch": 8, "n_init": 8, "budget": 128, "tradeoffs": 16,
+                "front_tradeoffs": 32, "front_steps": 200},
+    }
+
+    batch: int = 16
+    """Designs per TuRBO batch (one batched rollout of batch x tradeoffs x trials worlds)."""
+    n_init: int = 16
+    """Sobol designs that start the search."""
+    budget: int = 1024
+    """At most this many designs in all; TuRBO stops sooner when its trust region collapses."""
+    tradeoffs: int = 32
+    """Trade-offs of each design's front during the search: tradeoffs - n_obj Dirichlet(1) draws,
+    then the simplex corners."""
+    trials: int = 1
     """Rollouts per (design, trade-off)."""
+    steps: int = 200
+    """Episode length of the search's rollouts."""
+    front_tradeoffs: int = 128
+    """Trade-offs of the chosen designs' re-evaluated fronts, drawn as `tradeoffs` is."""
+    front_steps: int = 500
+    """Episode length of the chosen designs' re-evaluated fronts."""
     seed: int = 0
     """TuRBO's seed."""
-    steps: int = 500
-    """Episode length of every rollout."""
+
+    def describe(self) -> str:
+        """The search's size in words, as `mocha-torch generalist` prints it."""
+        rollouts = "1 rollout" if self.trials == 1 else f"{self.trials} rollouts"
+        return (f"TuRBO batches of {self.batch} designs after {self.n_init} Sobol designs, until the trust "
+                f"region collapses or {self.budget} designs; each design {self.tradeoffs} trade-offs x "
+                f"{rollouts} of {self.steps} steps")
+
+
+def generalist_tradeoffs(n: int, n_obj: int) -> np.ndarray:
+    """The fixed trade-off set of `n` (`tradeoffs_with_corners` of `default_rng(TRADEOFF_SEED)`)."""
+    return tradeoffs_with_corners(np.random.default_rng(TRADEOFF_SEED), n, n_obj)
 
 
 class DesignFront:
@@ -67,27 +101,34 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
 
     robot = get_robot(run.config.robot)
     n_obj = robot.n_obj
-    partitions = cfg.partitions or {3: 4, 2: 9}.get(n_obj, 4)
-    tradeoffs = simplex_grid(n_obj, partitions)
+    for name in ("tradeoffs", "front_tradeoffs"):
+        if getattr(cfg, name) < n_obj:
+            option = f"--{name.replace('_', '-')}"
+            raise ValueError(f"{option} must be at least the {n_obj} objectives of {robot.name} (the simplex corners "
+                             f"are among them), got {getattr(cfg, name)}; use {option} {n_obj} or more")
+    tradeoffs = generalist_tradeoffs(cfg.tradeoffs, n_obj)
     objective = PolicyReturns(run, cfg.batch * len(tradeoffs), cfg.trials, seed=2000 + cfg.seed, steps=cfg.steps)
     front = DesignFront(objective, tradeoffs)
     start = time.perf_counter()
 
     def report(n_evals, best_y, state):
-        progress(f"TuRBO {n_evals}/{cfg.budget} designs: best hypervolume {best_y:.4g}, trust region {state.length:.3f}")
+        progress(f"TuRBO {n_evals} designs: best hypervolume {best_y:.4g}, trust region {state.length:.3g}")
 
-    best_x, best_y, history = turbo_maximize(front, robot.design_dim, cfg.budget, cfg.batch, cfg.seed, callback=report)
+    best_x, best_y, history = turbo_maximize(front, robot.design_dim, cfg.budget, cfg.batch, cfg.seed,
+                                             TurboConfig(n_init=cfg.n_init), callback=report)
     search_s = time.perf_counter() - start
     designs, returns = np.stack(front.designs), np.stack(front.returns)  # [n, D], [n, B, n_obj]
     corners = [int(np.flatnonzero(np.isclose(tradeoffs[:, i], 1.0))[0]) for i in range(n_obj)]
     specialists = {name: int(np.argmax(returns[:, corners[i], i])) for i, name in enumerate(robot.objective_names)}
     chosen = {"generalist": best_x.double().numpy(), "original": robot.original_design()}
     chosen |= {f"{name} specialist": designs[i] for name, i in specialists.items()}
-    # Each chosen design's front, re-evaluated on fresh rollouts over a denser trade-off grid.
-    dense = simplex_grid(n_obj, partitions * 2)
-    dense_front = DesignFront(PolicyReturns(run, len(dense), cfg.trials, seed=3000 + cfg.seed, steps=cfg.steps), dense)
-    fronts = {label: dense_front.fronts(np.asarray(d)[None])[0] for label, d in chosen.items()}
+    # Every chosen design's front, re-evaluated on fresh rollouts over a larger trade-off set, in one rollout.
+    front_tradeoffs = generalist_tradeoffs(cfg.front_tradeoffs, n_obj)
+    final = DesignFront(PolicyReturns(run, len(chosen) * len(front_tradeoffs), cfg.trials, seed=3000 + cfg.seed,
+                                      steps=cfg.front_steps), front_tradeoffs)
+    fronts = dict(zip(chosen, final.fronts(np.stack([np.asarray(d, dtype=np.float64) for d in chosen.values()]))))
     return {"config": asdict(cfg), "search_s": search_s, "best_hypervolume_search": best_y,
-            "tradeoffs": tradeoffs, "dense_tradeoffs": dense, "designs": designs, "returns": returns,
+            "stopped": history.stopped, "final_length": history.length,
+            "tradeoffs": tradeoffs, "front_tradeoffs": front_tradeoffs, "designs": designs, "returns": returns,
             "hypervolumes": history.Y.numpy(), "chosen": chosen, "fronts": fronts,
             "front_hypervolumes": {label: hypervolume(r) for label, r in fronts.items()}}

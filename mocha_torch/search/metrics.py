@@ -1,4 +1,4 @@
-"""Quality of a set of vector returns: non-dominated set, hypervolume, spacing.
+"""Quality of a set of vector returns: non-dominated set, hypervolume, spacing, all three at once.
 
 Every function takes returns to be *maximised*, `points: [P, n_obj]` (numpy or torch).
 """
@@ -60,3 +60,11 @@ def spacing(points: ArrayLike | torch.Tensor) -> float:
     # pymoo's normalisation sends a zero-range objective to `x - ideal = 0`.
     indicator = SpacingIndicator(zero_to_one=True, ideal=front.min(axis=0), nadir=front.max(axis=0))
     return float(indicator(front))
+
+
+def front_metrics(points: ArrayLike | torch.Tensor) -> dict[str, float]:
+    """`hypervolume`, `spacing` and `size` (how many of `points` are non-dominated) of the
+    non-dominated set of `points`."""
+    points = _as_points(points)
+    return {"hypervolume": hypervolume(points), "spacing": spacing(points),
+            "size": int(non_dominated(points).sum())}

@@ -1,4 +1,4 @@
-"""Design Pareto front: NSGA-III over `x = (w~, d)` and the Design Pareto set.
+"""Design Pareto front: NSGA-III over `x = (w~, d)`, the archive front and the Design Pareto set.
 
 The decision vector is `x = [w~ (n_obj, on the simplex), d (design_dim, in [0, 1])]`.
 Candidates are scored by an evaluation callable that handles a whole population at once:
@@ -9,7 +9,9 @@ It receives float64 CPU torch tensors and may return torch or numpy; returns are
 maximised (pymoo minimises, so the problem negates them).
 """
 
+import functools
 import math
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -19,6 +21,7 @@ from pymoo.algorithms.moo.nsga3 import NSGA3
 from pymoo.core.problem import Problem
 from pymoo.core.repair import Repair
 from pymoo.util.ref_dirs import get_reference_directions
+from scipy.stats import qmc
 
 from mocha_torch.search.metrics import non_dominated
 
@@ -99,6 +102,42 @@ def _random_candidates(rng: np.random.Generator, n: int, n_obj: int, design_dim:
     return np.concatenate([w, d], axis=1)
 
 
+def tradeoffs_with_corners(rng: np.random.Generator, n: int, n_obj: int) -> np.ndarray:
+    """`n - n_obj` Dirichlet(1) trade-offs, then the `n_obj` simplex corners: [n, n_obj]."""
+    if n < n_obj:
+        raise ValueError(f"{n} trade-offs cannot hold the {n_obj} simplex corners; ask for at least {n_obj}")
+    return np.concatenate([rng.dirichlet(np.ones(n_obj), size=n - n_obj), np.eye(n_obj)])
+
+
+def sobol_designs(rng: np.random.Generator, n: int, design_dim: int) -> np.ndarray:
+    """`n` scrambled Sobol points of [0, 1]^design_dim, scrambled by `rng`: [n, design_dim]."""
+    with warnings.catch_warnings():  # any n is fine here; a power of 2 only balances the set best
+        warnings.filterwarnings("ignore", message="The balance properties of Sobol")
+        return qmc.Sobol(design_dim, scramble=True, rng=rng).random(n)
+
+
+def initial_population(n_obj: int, design_dim: int, pop_size: int, seed: int) -> np.ndarray:
+    """NSGA-III's first population: Sobol designs paired one to one with `tradeoffs_with_corners`
+    (the corners last), one `default_rng(seed)` drawing both: [pop_size, n_obj + design_dim]."""
+    rng = np.random.default_rng(seed)
+    designs = sobol_designs(rng, pop_size, design_dim)
+    return np.concatenate([tradeoffs_with_corners(rng, pop_size, n_obj), designs], axis=1)
+
+
+def riesz_directions(n_obj: int, n_points: int, seed: int = 0) -> np.ndarray:
+    """`n_points` Riesz s-energy reference directions on the simplex: [n_points, n_obj].
+
+    pymoo optimises them iteratively (61 s for 1024 in 3-D on a 2-core CPU), so they are
+    computed once per process; each call gets its own copy (pymoo's NSGA-III writes to it).
+    """
+    return _riesz_directions(n_obj, n_points, seed).copy()
+
+
+@functools.cache
+def _riesz_directions(n_obj: int, n_points: int, seed: int) -> np.ndarray:
+    return get_reference_directions("energy", n_obj, n_points, seed=seed)
+
+
 def _split(x: np.ndarray, returns: np.ndarray, n_obj: int) -> SearchResult:
     return SearchResult(tradeoffs=x[:, :n_obj], designs=x[:, n_obj:], returns=returns)
 
@@ -127,19 +166,22 @@ def search_design_front(
 ) -> SearchResult:
     """NSGA-III over `(w~, d)` with `SimplexRepair`; returns every candidate it evaluated.
 
-    Reference directions are the largest Das-Dennis lattice with at most `pop_size`
-    points. The initial population is `w~ ~ Dirichlet(1)`, `d ~ U[0, 1]`. After each
-    generation (1 = the initial population) `callback(generation, archive)` sees the
-    archive so far.
+    `generations` batches of `pop_size` evaluations: the initial population
+    (`initial_population`), then `generations - 1` generations of `pop_size` offspring.
+    Reference directions: `riesz_directions(n_obj, pop_size)`, one per population slot.
+    Operators are pymoo's defaults (SBX, polynomial mutation, random tournament, duplicates
+    eliminated). After each batch (1 = the initial population) `callback(generation,
+    archive)` sees the archive so far.
     """
     if n_obj < 2:
         raise ValueError(f"NSGA-III needs n_obj >= 2, got {n_obj}")
-    ref_dirs = simplex_grid(n_obj, das_dennis_partitions(n_obj, pop_size))
     algorithm = NSGA3(
-        ref_dirs=ref_dirs,
+        ref_dirs=riesz_directions(n_obj, pop_size),
         pop_size=pop_size,
-        sampling=_random_candidates(np.random.default_rng(seed), pop_size, n_obj, design_dim),
+        n_offsprings=pop_size,
+        sampling=initial_population(n_obj, design_dim, pop_size, seed),
         repair=SimplexRepair(n_obj),
+        eliminate_duplicates=True,
     )
     problem = TradeoffDesignProblem(evaluate, n_obj, design_dim)
     algorithm.setup(problem, termination=("n_gen", generations), seed=seed)
@@ -165,6 +207,11 @@ def random_search(
     return _split(x, _evaluate_returns(evaluate, x, n_obj), n_obj)
 
 
+def archive_front(archive: SearchResult) -> np.ndarray:
+    """Indices of the archive's non-dominated entries, over every evaluation of the search: [F]."""
+    return np.flatnonzero(non_dominated(archive.returns))
+
+
 def design_pareto_set(archive: SearchResult, eval_tradeoffs: np.ndarray) -> np.ndarray:
     """Design Pareto set: for each evaluation trade-off `w*` (row of `[E, n_obj]`), the
     archive index of `argmax_(w~, d) w* . R`: [E].
@@ -172,6 +219,6 @@ def design_pareto_set(archive: SearchResult, eval_tradeoffs: np.ndarray) -> np.n
     A maximiser of a non-negative weighting is always non-dominated, so only the
     non-dominated archive entries are scored.
     """
-    front = np.flatnonzero(non_dominated(archive.returns))  # [F]
+    front = archive_front(archive)  # [F]
     scores = np.asarray(eval_tradeoffs, dtype=np.float64) @ archive.returns[front].T  # [E, F]
     return front[np.argmax(scores, axis=1)]

@@ -13,7 +13,8 @@ from envs import get_robot
 from envs.builder import design_mjcf
 from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
 from mocha_torch.runner.run import Run
-from mocha_torch.search.design_front import design_columns, front_rows
+from mocha_torch.search.design_front import archive_front_rows, design_columns, front_rows, seed_metrics
+from mocha_torch.search.pareto import archive_front
 from envs.parametric import design_to_scales
 
 
@@ -66,15 +67,16 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
     robot = get_robot(run.config.robot)
     out = run.path / "pareto"
     (out / "designs").mkdir(parents=True, exist_ok=True)
-    best = max(result["seeds"], key=lambda s: s["nsga3"]["metrics"]["hypervolume"])
-    front = best["nsga3"]
+    best = max(result["seeds"], key=lambda s: s["design_pareto_set"]["nsga3"]["metrics"]["hypervolume"])
+    front = best["design_pareto_set"]["nsga3"]
     rows = front_rows(front, robot)
     _write_csv(out / "front.csv", rows)
+    archive = best["archive"]
+    _write_csv(out / "archive_front.csv", archive_front_rows(archive, robot))
     summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, **result["summary"],
                "config": result["config"], "best_seed": best["seed"],
                "per_seed": [{"seed": s["seed"], "search_s": s["search_s"], "evaluations": s["evaluations"],
-                             "nsga3": s["nsga3"]["metrics"], "random": s["random"]["metrics"],
-                             "tied": s["nsga3"]["tied_metrics"]} for s in result["seeds"]],
+                             **seed_metrics(s)} for s in result["seeds"]],
                "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
     (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names, "front": rows}), indent=2))
@@ -85,19 +87,27 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
         (out / "designs" / f"design_{i:03d}.xml").write_text(design_mjcf(robot, d))
     names = robot.objective_names
     arch = "MDH" if run.config.arch == "mdh" else "MDMLP"
-    plot_front({f"{arch} + NSGA-III": front["returns"], "random search": best["random"]["returns"]}, names,
-               out / "front.png", title=f"{robot.name} Design Pareto front")
+    plot_front({f"{arch} + NSGA-III archive front": archive.returns[archive_front(archive)],
+                f"{arch} + NSGA-III Design Pareto set": front["returns"],
+                "random search Design Pareto set": best["design_pareto_set"]["random"]["returns"]},
+               names, out / "front.png", title=f"{robot.name} Design Pareto front")
     plot_link_scales(front["w_star"], design_to_scales(front["designs"]), robot.design_names, names,
                      out / "link_scales.png")
     if tensorboard:
-        _tensorboard(run, {"search/pareto_hypervolume": summary["nsga3"]["hypervolume"]["mean"],
-                           "search/pareto_spacing": summary["nsga3"]["spacing"]["mean"],
-                           "search/random_hypervolume": summary["random"]["hypervolume"]["mean"],
-                           "search/tied_hypervolume": summary["tied"]["hypervolume"]["mean"]})
+        def mean(front_name, method, metric):
+            return summary[front_name][method][metric]["mean"]
+
+        _tensorboard(run, {"search/archive_front_hypervolume": mean("archive_front", "nsga3", "hypervolume"),
+                           "search/archive_front_spacing": mean("archive_front", "nsga3", "spacing"),
+                           "search/pareto_hypervolume": mean("design_pareto_set", "nsga3", "hypervolume"),
+                           "search/pareto_spacing": mean("design_pareto_set", "nsga3", "spacing"),
+                           "search/random_hypervolume": mean("design_pareto_set", "random", "hypervolume"),
+                           "search/tied_hypervolume": mean("design_pareto_set", "tied", "hypervolume")})
     return out
 
 
 def write_generalist(run: Run, result: dict) -> Path:
+    """Files of `RUN_DIR/generalist/` (docs/search.md) and the generalist's hypervolume in TensorBoard."""
     robot = get_robot(run.config.robot)
     out = run.path / "generalist"
     out.mkdir(parents=True, exist_ok=True)
@@ -109,7 +119,8 @@ def write_generalist(run: Run, result: dict) -> Path:
     _write_csv(out / "designs.csv", chosen)
     summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, "search_s": result["search_s"],
                "config": result["config"], "best_hypervolume_search": result["best_hypervolume_search"],
-               "designs": chosen, "evaluated": len(result["designs"])}
+               "stopped": result["stopped"], "final_length": result["final_length"],
+               "evaluated": len(result["designs"]), "tradeoffs": result["tradeoffs"], "designs": chosen}
     (out / "generalist.json").write_text(json.dumps(_jsonable(summary), indent=2))
     plot_fixed_design_fronts(result["fronts"], result["front_hypervolumes"], robot.objective_names, out / "fronts.png")
     _tensorboard(run, {"search/generalist_hypervolume": result["front_hypervolumes"]["generalist"]})

@@ -1,11 +1,12 @@
 """TuRBO-1 (Eriksson et al. 2019) with BoTorch: maximise a black box over [0, 1]^dim.
 
 Structure follows BoTorch's TuRBO-1 tutorial: a trust region centred on the best point
-of the current run, its side lengths scaled by the GP's ARD lengthscales, Thompson
-sampling over a Sobol perturbation set inside it, and a region that doubles after
-`success_tolerance` successes in a row and halves after `failure_tolerance` failures.
-When it shrinks below `length_min` the run restarts from a fresh Sobol design (the GP
-sees only the current run's points); the best point over all runs is returned.
+so far, its side lengths scaled by the GP's ARD lengthscales, Thompson sampling over a
+Sobol perturbation set inside it, and a region that doubles after `success_tolerance`
+successes in a row and halves after `failure_tolerance` failures. The search stops once
+the length falls below `length_min` (or at the evaluation budget); with `restarts` it
+starts again from a fresh Sobol design instead (the GP sees only the current run's points)
+until the budget is spent. The best point over all runs is returned.
 
 The black box takes a batch, `f(X: [q, dim] float64 CPU tensor) -> [q]` (torch or numpy).
 """
@@ -32,23 +33,26 @@ DTYPE = torch.float64
 
 @dataclass(frozen=True)
 class TurboConfig:
-    """TuRBO-1 hyperparameters (defaults: the paper's and BoTorch's tutorial, but `length_min`)."""
+    """TuRBO-1 hyperparameters. The defaults are the MOCHA authors' generalist settings, which
+    are BoTorch's TuRBO-1 tutorial's (its `min(5000, max(2000, 200 * dim))` candidates are 2000
+    up to 10 dimensions)."""
 
     n_init: int | None = None
     """Sobol points that start each run; None: `2 * dim`."""
     length_init: float = 0.8
     """Initial side length of the trust region (before lengthscale weighting), in [0, 1] units."""
-    length_min: float = 0.5**4
-    """A run restarts once the length falls below this. The paper uses 0.5^7; with budgets
-    of a few hundred evaluations restarting sooner pays (on 6-D Hartmann with batches of 8,
-    0.5^4 found the global maximum in 200 evaluations for 14 of 14 seeds, 0.5^7 for 4 of 6)."""
+    length_min: float = 0.5**7
+    """A run ends once the length falls below this."""
     length_max: float = 1.6
-    success_tolerance: int = 3
-    """Successful batches in a row that double the length (the paper's 3; the tutorial uses 10)."""
+    success_tolerance: int = 10
+    """Successful batches in a row that double the length."""
     failure_tolerance: int | None = None
-    """Failed batches in a row that halve the length; None: `ceil(max(4, dim) / batch_size)`."""
-    n_candidates: int | None = None
-    """Thompson-sampling candidates per batch; None: `min(5000, max(2000, 200 * dim))`."""
+    """Failed batches in a row that halve the length; None: `ceil(max(4, dim) / batch_size)`
+    (1 for 6 dimensions and batches of 6 or more)."""
+    n_candidates: int = 2000
+    """Thompson-sampling candidates per batch."""
+    restarts: bool = False
+    """Start a fresh run when the trust region collapses, until the budget is spent."""
 
 
 @dataclass
@@ -65,7 +69,7 @@ class TurboState:
     failure_counter: int = 0
 
     @property
-    def restart_triggered(self) -> bool:
+    def collapsed(self) -> bool:
         return self.length < self.config.length_min
 
     def update(self, y_next: torch.Tensor) -> None:
@@ -86,6 +90,10 @@ class TurboState:
         self.best_value = max(self.best_value, y_max)
 
 
+STOP_COLLAPSED, STOP_BUDGET = "trust region collapsed", "evaluation budget"
+"""Why `turbo_maximize` stopped (`TurboHistory.stopped`)."""
+
+
 @dataclass
 class TurboHistory:
     """Every evaluation, in order."""
@@ -96,6 +104,10 @@ class TurboHistory:
     """Values: [N]."""
     run: torch.Tensor
     """Trust-region run of each point (0, then +1 after each restart): [N]."""
+    stopped: str
+    """`STOP_COLLAPSED` (the last run's region fell below `length_min`) or `STOP_BUDGET`."""
+    length: float
+    """The last run's trust-region length when it stopped."""
 
 
 def _evaluate(f: Objective, X: torch.Tensor) -> torch.Tensor:
@@ -133,8 +145,6 @@ def _thompson_batch(
     """`batch_size` Thompson samples in the trust region around the run's best: [q, dim]."""
     dim = X.shape[-1]
     n_candidates = state.config.n_candidates
-    if n_candidates is None:
-        n_candidates = min(5000, max(2000, 200 * dim))
     x_center = X[Y.argmax()]
     weights = model.covar_module.base_kernel.lengthscale.detach().reshape(dim)
     weights = weights / weights.mean()
@@ -155,7 +165,7 @@ def _thompson_batch(
 def _turbo_run(
     f: Objective, dim: int, max_evals: int, batch_size: int, config: TurboConfig
 ) -> Iterator[tuple[torch.Tensor, torch.Tensor, TurboState]]:
-    """One TuRBO-1 run, from a fresh Sobol design until restart or `max_evals` evaluations.
+    """One TuRBO-1 run, from a fresh Sobol design until its trust region collapses or `max_evals` evaluations.
 
     Yields each evaluated batch `(X [q, dim], Y [q], state)`, the Sobol design first.
     """
@@ -168,7 +178,7 @@ def _turbo_run(
     Y = _evaluate(f, X)  # [n]
     state = TurboState(config, failure_tolerance, Y.max().item(), length=config.length_init)
     yield X, Y, state
-    while len(Y) < max_evals and not state.restart_triggered:
+    while len(Y) < max_evals and not state.collapsed:
         model = _fit_gp(X, Y)
         X_next = _thompson_batch(state, model, X, Y, batch_size, sobol)[: max_evals - len(Y)]
         Y_next = _evaluate(f, X_next)
@@ -186,11 +196,12 @@ def turbo_maximize(
     config: TurboConfig = TurboConfig(),
     callback: Callable[[int, float, TurboState], None] | None = None,
 ) -> tuple[torch.Tensor, float, TurboHistory]:
-    """Maximise `f` over [0, 1]^dim with `budget` evaluations, `batch_size` per call.
+    """Maximise `f` over [0, 1]^dim, `batch_size` points per call, at most `budget` in all.
 
-    Runs restart from a fresh Sobol design until the budget is spent. The result
-    depends only on `seed` (and `f`): the global torch CPU RNG is forked, seeded and
-    restored on return. `callback(n_evals, best_y, state)` is called after every batch.
+    The search ends when the trust region collapses below `config.length_min`, or, with
+    `config.restarts`, when the budget is spent. The result depends only on `seed` (and
+    `f`): the global torch CPU RNG is forked, seeded and restored on return.
+    `callback(n_evals, best_y, state)` is called after every batch.
     Returns `(best_x [dim], best_y, history)`.
     """
     xs: list[torch.Tensor] = []  # [q, dim] per batch
@@ -208,6 +219,9 @@ def turbo_maximize(
                 if callback is not None:
                     callback(n_evals, best_y, state)
             run += 1
-    history = TurboHistory(X=torch.cat(xs), Y=torch.cat(ys), run=torch.cat(runs))
+            if not config.restarts:
+                break
+    stopped = STOP_COLLAPSED if state.collapsed and not config.restarts else STOP_BUDGET
+    history = TurboHistory(X=torch.cat(xs), Y=torch.cat(ys), run=torch.cat(runs), stopped=stopped, length=state.length)
     best = int(history.Y.argmax())
     return history.X[best], history.Y[best].item(), history
