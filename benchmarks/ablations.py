@@ -29,7 +29,7 @@ from it (between its markers), `--doc-only` does only that, from the copy in doc
     python benchmarks/ablations.py --out runs/ablations --seeds 0 1 2 --write-doc   # the run in docs/ablations.md
     python benchmarks/ablations.py --doc-only                                       # tables from the JSON again
     python benchmarks/ablations.py --steps 20000 --seeds 0 --out /tmp/abl           # a quick check
-    python benchmarks/ablations.py --preset gpu --jobs 1 --steps 30000000 --seeds 0 --out runs/abl-gpu  # on a GPU
+    python benchmarks/ablations.py --preset paper --jobs 1 --steps 30000000 --seeds 0 --out runs/abl-gpu  # on a GPU
 
 Runs already finished under `OUT/runs/` (a checkpoint at the full budget) are measured, not
 retrained.
@@ -179,11 +179,11 @@ def finished(run_dir: Path, steps: int) -> bool:
 
 
 def machine(preset: str) -> dict[str, Any]:
-    """Versions (as throughput.py records them), the card under the `gpu` preset, the CPU model
+    """Versions (as throughput.py records them), the card under the `paper` preset, the CPU model
     and core count, the git commit."""
     git = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
     dirty = subprocess.run(["git", "status", "--short"], cwd=ROOT, capture_output=True, text=True).stdout.split("\n")
-    device = torch.device("cuda" if preset == "gpu" else "cpu")
+    device = torch.device("cuda" if preset == "paper" else "cpu")
     return describe(device) | {"cpu": device_name(torch.device("cpu")), "cores": os.cpu_count(), "git_commit": git,
                                "git_uncommitted": [line for line in dirty if line]}
 
@@ -338,8 +338,8 @@ RESULTS = Path(__file__).resolve().parent.parent / "docs" / "results" / "ablatio
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--robot", default="cheetah", choices=["cheetah", "walker"])
-    parser.add_argument("--preset", default="cpu", choices=["cpu", "gpu"],
-                        help="training preset of every variant (gpu: the paper's sizes; use --jobs 1 there)")
+    parser.add_argument("--preset", default="cpu", choices=["cpu", "paper"],
+                        help="training preset of every variant (paper: MOCHA's recipe on a GPU; use --jobs 1 there)")
     parser.add_argument("--steps", type=int, default=None, help="env steps per training (default: the preset's)")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))

@@ -1,9 +1,10 @@
-"""Several runs' quick-evaluation hypervolume and spacing against env steps and wall-clock, one figure.
+"""Several runs' evaluation-front hypervolume and spacing against env steps and wall-clock, one figure.
 
-  python benchmarks/compare_runs.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] -o comparison.png
+  python benchmarks/compare_runs.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] -o comparison.png [--kind eval|eval_mocha]
 
-RUN_DIR is a run directory (or a history.jsonl) written by `mocha-torch train` with
-`--eval-every N > 0`: MDH against MDMLP, fp32 against TF32, an ablation against its baseline.
+RUN_DIR is a run directory (or a history.jsonl) written by `mocha-torch train`: MDH against
+MDMLP, fp32 against TF32, an ablation against its baseline. `--kind eval` (default) draws our
+evaluation front, `eval_mocha` MOCHA's (the authors' training metric).
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mocha_torch.plots import plot_run_comparison
+from mocha_torch.plots import EVAL_KINDS, plot_run_comparison
 
 
 def history_file(text: str) -> tuple[str, Path]:
@@ -29,8 +30,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=history_file, metavar="LABEL=RUN_DIR")
     parser.add_argument("-o", "--output", required=True, help="the figure (.png)")
+    parser.add_argument("--kind", default="eval", choices=list(EVAL_KINDS), help="which evaluation front")
     args = parser.parse_args()
-    print(f"wrote {plot_run_comparison(dict(args.runs), args.output)}")
+    print(f"wrote {plot_run_comparison(dict(args.runs), args.output, args.kind)}")
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """The Design Pareto front's hypervolume and spacing over training, from the checkpoints a run kept.
 
   python benchmarks/front_over_training.py LABEL=RUN_DIR [LABEL=RUN_DIR ...] -o curves.png
-      [--pop-size 128 --generations 30 --trials 4 --eval-points 100 --seeds 0] [--device cuda]
+      [pareto's options: --pop-size, --generations, --seeds, ...] [--device cuda]
 
 Train with `--keep-checkpoints N`: every N iterations a `checkpoint_ITERATION.pt` stays beside
 the final `checkpoint.pt`. For each of them this runs the search of `mocha-torch pareto`
@@ -12,8 +12,8 @@ go to `RUN_DIR/front_over_training.json` after every checkpoint; a checkpoint al
 with the same search options is not searched again, so a stopped command can be rerun. The
 figure: hypervolume and spacing against env steps and against wall-clock, one line per run
 (the quick evaluation's version of it is `compare_runs.py`). A RUN_DIR without checkpoints but
-with its `front_over_training.json` (as the GPU runs in docs/results/ come back) is drawn from
-that file, with the options it was searched with.
+with its `front_over_training.json` (a run brought back from a GPU machine without its
+checkpoints) is drawn from that file, with the options it was searched with.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Plot throughput against world count from `benchmarks/throughput.py --json` files.
 
-  python benchmarks/plot_throughput.py docs/results/throughput_env_h200.json -o docs/results/throughput_vs_worlds.png
+  python benchmarks/plot_throughput.py throughput.json -o throughput_vs_worlds.png
 
 Each stage is drawn once per variant in the files (`--variants` of throughput.py).
 """

@@ -3,7 +3,7 @@
   python benchmarks/profile_iteration.py [--robot cheetah] [--arch mdh] [--tf32] [--graphs] [--compile] [--fused-adam]
                                              [--bf16] [--collect-compile] [--top 15] [--out DIR]
 
-Uses the training configuration of `--preset` (gpu on a GPU). Prints, for the collection and
+Uses the training configuration of `--preset` (paper on a GPU). Prints, for the collection and
 for the PPO update separately, the wall time, the summed GPU kernel time (less than the wall
 time where the GPU waits on the host: launches, Python) and the kernels that take the most
 GPU time. `--graphs` profiles the captured rollout and update (both captured during the
@@ -88,7 +88,7 @@ def main() -> None:
     parser.add_argument("--robot", default="cheetah", choices=["cheetah", "walker"])
     parser.add_argument("--arch", default="mdh", choices=["mdh", "mlp"])
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
-    parser.add_argument("--preset", default=None, help="training preset (default: gpu on a GPU, else cpu)")
+    parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--tf32", action="store_true", help="TF32 matmuls")
     parser.add_argument("--graphs", action="store_true",
                         help="captured rollout and update (collect_cuda_graph, ppo.cuda_graph; GPU only)")
@@ -101,11 +101,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
     args = parser.parse_args()
     device = torch.device(args.device)
+    switches = {"tf32": args.tf32, "collect_cuda_graph": args.graphs, "ppo.cuda_graph": args.graphs,
+                "ppo.compile": args.compile, "ppo.fused_adam": args.fused_adam, "bf16": args.bf16,
+                "collect_compile": args.collect_compile}
     cfg = resolve(args.robot, args.preset, {}, {"device": str(device), "arch": args.arch, "progress": False,
-                                                 "eval_every": 0, "tf32": args.tf32, "collect_cuda_graph": args.graphs,
-                                                 "ppo.cuda_graph": args.graphs, "ppo.compile": args.compile,
-                                                 "ppo.fused_adam": args.fused_adam, "bf16": args.bf16,
-                                                 "collect_compile": args.collect_compile},
+                                                 "eval_every": 0, "mocha_eval_every": 0,
+                                                 **{k: True for k, on in switches.items() if on}},  # the preset's otherwise
                  device.type == "cuda")
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
@@ -113,8 +114,8 @@ def main() -> None:
         trainer = Trainer(cfg, run_dir)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-        print(f"{args.robot} {args.arch} tf32={args.tf32} graphs={args.graphs} compile={args.compile} "
-              f"fused_adam={args.fused_adam} bf16={args.bf16} collect_compile={args.collect_compile}: "
+        print(f"{args.robot} {args.arch} tf32={cfg.tf32} graphs={cfg.collect_cuda_graph} compile={cfg.ppo.compile} "
+              f"fused_adam={cfg.ppo.fused_adam} bf16={cfg.bf16} collect_compile={cfg.collect_compile}: "
               f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)

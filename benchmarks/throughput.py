@@ -23,7 +23,7 @@ variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/M
 are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
-Steps are control steps of every world (a walker control step is two physics steps).
+Steps are control steps of every world (one physics step each, for both robots).
 """
 
 from __future__ import annotations

@@ -110,34 +110,45 @@ def plot_front_curves(series: dict[str, list[dict]], path: Path, what: str) -> P
     return Path(path)
 
 
-def plot_run_comparison(histories: dict[str, Path], path: Path) -> Path:
-    """The quick evaluation front's hypervolume and spacing of several runs (their history.jsonl),
-    against env steps and against training wall-clock."""
+EVAL_KINDS = {"eval": ("our evaluation front", "--eval-every"), "eval_mocha": ("MOCHA's evaluation front", "--mocha-eval-every")}
+"""History tag groups of the evaluation fronts: what each is, and the option that logs it."""
+
+
+def plot_run_comparison(histories: dict[str, Path], path: Path, kind: str = "eval") -> Path:
+    """An evaluation front's (`kind`, one of `EVAL_KINDS`) hypervolume and spacing of several runs
+    (their history.jsonl), against env steps and against training wall-clock."""
+    what, option = EVAL_KINDS[kind]
     series = {}
     for label, history in histories.items():
-        _, evals = read_history(history)
+        evals = [r for r in read_jsonl(history) if f"{kind}/hypervolume" in r]
         if not evals:
-            raise ValueError(f"{history} has no quick evaluation rows: train with --eval-every N > 0")
+            raise ValueError(f"{history} has no {what} rows: train with {option} N > 0")
         series[label] = [{"env_steps": r["env_steps"], "wall_s": r["charts/wall_s"],
-                          "hypervolume": r["eval/hypervolume"], "spacing": r["eval/spacing"]} for r in evals]
-    return plot_front_curves(series, path, "quick evaluation front")
+                          "hypervolume": r[f"{kind}/hypervolume"], "spacing": r[f"{kind}/spacing"]} for r in evals]
+    return plot_front_curves(series, path, what)
 
 
 def plot_history(history_path: Path, path: Path) -> Path:
-    """Training curves from a run's history.jsonl: scalarised return, per-step rewards, the quick
-    evaluation front's hypervolume and spacing, against env steps."""
+    """Training curves from a run's history.jsonl: per-step rewards, and the hypervolume and
+    spacing of both evaluation fronts (ours, `eval/`, and MOCHA's, `eval_mocha/`), against env steps."""
     plt = pyplot()
-    train, evals = read_history(history_path)
+    rows = read_jsonl(history_path)
+    train = [r for r in rows if "charts/env_steps_per_s" in r]
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
     steps = [r["env_steps"] for r in train]
     for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")}):
         axes[0].plot(steps, [r[key] for r in train], label=key.removeprefix("charts/reward_per_step_"))
-    axes[0].set_title("reward per step (alive included)"), axes[0].legend()
-    if evals:
-        e_steps = [r["env_steps"] for r in evals]
-        axes[1].plot(e_steps, [r["eval/hypervolume"] for r in evals], marker="o")
-        axes[2].plot(e_steps, [r["eval/spacing"] for r in evals], marker="o")
-    axes[1].set_title("quick evaluation front: hypervolume"), axes[2].set_title("quick evaluation front: spacing")
+    axes[0].set_title("reward per step (shared terms included)"), axes[0].legend()
+    for kind, label in (("eval", "ours"), ("eval_mocha", "MOCHA's")):
+        evals = [r for r in rows if f"{kind}/hypervolume" in r]
+        if evals:
+            e_steps = [r["env_steps"] for r in evals]
+            axes[1].plot(e_steps, [r[f"{kind}/hypervolume"] for r in evals], marker="o", label=label)
+            axes[2].plot(e_steps, [r[f"{kind}/spacing"] for r in evals], marker="o", label=label)
+    for ax, what in ((axes[1], "hypervolume"), (axes[2], "spacing")):
+        ax.set_title(f"evaluation fronts: {what}")
+        if ax.lines:
+            ax.legend()
     for ax in axes:
         ax.set_xlabel("env steps")
     fig.tight_layout(), fig.savefig(path), plt.close(fig)

@@ -122,21 +122,26 @@ def test_ppo_loss_matches_hand_computation() -> None:
 # --- minibatching and weight generation --------------------------------------------------
 
 
-@pytest.mark.parametrize("arch", ARCHITECTURES)
-def test_minibatches_hold_whole_contexts_each_once_per_epoch(arch: str) -> None:
-    cfg = ppo_cfg()
-    algo = make_algo(arch, cfg)
-    contexts = make_contexts()
+def update_seen(algo: MOPPO, contexts: torch.Tensor) -> tuple[list, list]:
+    """One update on a rollout whose samples are tagged with their world and step (obs[..., 0]
+    and obs[..., 1]); returns the contexts and observations each minibatch's actor saw."""
     storage = rollout(algo, contexts, seed=1)
-    # Tag every sample with its world and step.
     storage.obs[..., 0] = torch.arange(N, dtype=torch.float32)
     storage.obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
-
     seen_contexts, seen_obs = [], []
     make_params, dist_params = algo.actor.make_params, algo.actor.dist_params
     algo.actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
     algo.actor.dist_params = lambda P, obs: seen_obs.append(obs) or dist_params(P, obs)
     algo.update(storage, contexts)
+    return seen_contexts, seen_obs
+
+
+@pytest.mark.parametrize("arch", ARCHITECTURES)
+def test_minibatches_hold_whole_contexts_each_once_per_epoch(arch: str) -> None:
+    cfg = ppo_cfg()
+    algo = make_algo(arch, cfg)
+    contexts = make_contexts()
+    seen_contexts, seen_obs = update_seen(algo, contexts)
 
     per_mb = G // cfg.minibatches
     assert len(seen_contexts) == cfg.epochs * cfg.minibatches
@@ -167,14 +172,7 @@ def test_stratified_minibatches_hold_every_context_and_the_same_whole_trajectori
     actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
     algo = MOPPO(actor, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
     contexts = make_contexts()
-    storage = rollout(algo, contexts, seed=1)
-    storage.obs[..., 0] = torch.arange(N, dtype=torch.float32)
-    storage.obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
-    seen_contexts, seen_obs = [], []
-    make_params, dist_params = algo.actor.make_params, algo.actor.dist_params
-    algo.actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
-    algo.actor.dist_params = lambda P, obs: seen_obs.append(obs) or dist_params(P, obs)
-    algo.update(storage, contexts)
+    seen_contexts, seen_obs = update_seen(algo, contexts)
     assert len(seen_obs) == cfg.epochs * cfg.minibatches
     assert all(torch.equal(ctx, contexts) for ctx in seen_contexts)
     for epoch in range(cfg.epochs):

@@ -2,7 +2,7 @@
 
 Worlds are laid out ``[M designs, K trade-offs, C trials]`` (docs/architecture.md). Actor and
 critic parameters are generated once per context per rollout (``make_params``), and again,
-with gradients, once per minibatch of whole contexts in the update.
+with gradients, once per minibatch in the update (``PPOConfig.minibatch_mode``).
 """
 
 from __future__ import annotations
