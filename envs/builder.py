@@ -6,8 +6,9 @@ from functools import lru_cache
 
 import mujoco
 import numpy as np
+import torch
 
-from envs.parametric import ParametricRobot, design_to_scales
+from envs.parametric import ROOT_BODY, ParametricRobot, RobotDefinitionError, StepContext, design_to_scales
 
 DEFAULT_DENSITY = 1000.0  # MuJoCo's geom density default, kg/m^3
 
@@ -36,7 +37,7 @@ def check_design(robot: ParametricRobot, design) -> np.ndarray:
 
 def _add_links(robot: ParametricRobot, spec: mujoco.MjSpec, scales: np.ndarray, density: float):
     """Attach the scaled links and tips to the base; parents precede children in `robot.links`."""
-    scale_of = {"torso": 1.0}
+    scale_of = {ROOT_BODY: 1.0}
     link_default = spec.find_default(robot.link_class) if robot.link_class else None
     for link, s in zip(robot.links, scales):
         # The link's anchor is a point of its parent's frame and moves with the parent's scale.
@@ -103,7 +104,68 @@ def robot_density(robot: ParametricRobot) -> float:
 
 def build_spec(robot: ParametricRobot, design) -> mujoco.MjSpec:
     """The MjSpec of one design (validated), at the robot's fixed density."""
+    check_robot(robot)
     return _spec_at_density(robot, check_design(robot, design), robot_density(robot))
+
+
+CHECK_WORLDS = 2  # worlds of the dummy step that check_robot gives rewards and terminated
+
+
+@lru_cache(maxsize=None)
+def check_robot(robot: ParametricRobot) -> None:
+    """The checks that need the compiled model, run once per robot before its first model is
+    built: the base has a torso on exactly the three root joints, every named site exists, and
+    `rewards`, `terminated` and `action_transform` return their shapes on a dummy step of
+    `CHECK_WORLDS` worlds at the start state. (`ParametricRobot` checks the rest when made.)"""
+    def fail(message: str):
+        raise RobotDefinitionError(f"robot {robot.name!r}: {message}")
+
+    base = robot.build_base()
+    if base.body(ROOT_BODY) is None:
+        fail(f"build_base() made no body named {ROOT_BODY!r}; the links hang from it")
+    try:
+        model = _spec_at_density(robot, robot.original_design(), DEFAULT_DENSITY).compile()
+    except ValueError as e:  # MuJoCo's compiler names the element (a repeated name, a bad size)
+        fail(f"MuJoCo cannot compile the original design: {e}")
+    root = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)
+            if model.jnt_bodyid[j] == model.body(ROOT_BODY).id]
+    if model.njnt != 3 + robot.design_dim or len(root) != 3 or model.nq != model.nv:
+        fail(f"build_base() must give {ROOT_BODY!r} exactly three root joints (slide x, slide z, hinge y: "
+             f"envs.planar.add_floor_and_torso) and add no other joint; the model has {root} on the torso "
+             f"and {model.njnt} joints in all")
+    if model.nu != robot.design_dim:
+        fail(f"build_base() adds {model.nu - robot.design_dim} actuator(s); every actuator comes from a link")
+    sites = [model.site(i).name for i in range(model.nsite)]
+    for kind, names in (("start site", robot.start_sites), ("tracked site", robot.sites)):
+        for name in names:
+            if name not in sites:
+                fail(f"{kind} {name!r} does not exist; the model's sites are: {', '.join(sites) or 'none'}")
+
+    n = CHECK_WORLDS
+    data = mujoco.MjData(model)
+    data.qpos[:] = start_qpos(robot, model)
+    mujoco.mj_kinematics(model, data)
+    qpos = torch.as_tensor(data.qpos, dtype=torch.float32).expand(n, -1)
+    site_z = torch.tensor([data.site(name).xpos[2] for name in robot.sites], dtype=torch.float32)
+    ctx = StepContext(qpos_before=qpos.clone(), qpos=qpos.clone(), action=torch.zeros(n, model.nu),
+                      qfrc_actuator=torch.zeros(n, model.nv), site_z=site_z.expand(n, -1).clone(),
+                      dt=float(model.opt.timestep) * robot.control_substeps)
+    shapes = f"N={n} worlds, nq={model.nq}, nv={model.nv}, nu={model.nu}, site_z [{n}, {len(robot.sites)}]"
+    expected = {"rewards": ((n, robot.n_obj), f"[N, n_obj] = [{n}, {robot.n_obj}] (one column per objective: "
+                                              f"{', '.join(robot.objective_names)})"),
+                "terminated": ((n,), f"[N] = [{n}] of dtype torch.bool"),
+                "action_transform": ((n, model.nu), f"[N, nu] = [{n}, {model.nu}]")}
+    for name, (shape, meaning) in expected.items():
+        fn = getattr(robot, name)
+        try:
+            out = fn(torch.zeros(n, model.nu)) if name == "action_transform" else fn(ctx)
+        except Exception as e:
+            fail(f"{name}() raised {type(e).__name__}: {e} on a dummy step ({shapes})")
+        if not isinstance(out, torch.Tensor) or tuple(out.shape) != shape or (
+                name == "terminated" and out.dtype != torch.bool):
+            got = (f"a tensor of shape {list(out.shape)}, dtype {out.dtype}" if isinstance(out, torch.Tensor)
+                   else f"a {type(out).__name__}")
+            fail(f"{name}() must return {meaning}; it returned {got} on a dummy step ({shapes})")
 
 
 def compile_design(robot: ParametricRobot, design) -> mujoco.MjModel:

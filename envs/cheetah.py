@@ -11,7 +11,7 @@ import mujoco
 import torch
 
 from envs.parametric import Capsule, Joint, Link, ParametricRobot, StepContext, Tip
-from envs.planar import add_floor_and_torso, new_spec
+from envs.planar import add_floor_and_torso, add_hinge_class, limit_controls, new_spec
 
 TORSO_Z = 0.65
 RADIUS = 0.046
@@ -43,13 +43,9 @@ def build_base() -> mujoco.MjSpec:
     from envs.builder import y_rotation_quat
 
     spec = new_spec(timestep=0.01, iterations=4, ls_iterations=8)
-    actuator = spec.default.actuator
-    actuator.ctrllimited, actuator.ctrlrange = mujoco.mjtLimited.mjLIMITED_TRUE, [-1.0, 1.0]
+    limit_controls(spec)
     # The robot's own class: the floor keeps MuJoCo's defaults (friction 1), as in the authors' model.
-    cheetah = spec.add_default("cheetah", spec.default)
-    joint = cheetah.joint
-    joint.type, joint.axis, joint.limited = mujoco.mjtJoint.mjJNT_HINGE, [0, 1, 0], mujoco.mjtLimited.mjLIMITED_TRUE
-    joint.damping, joint.armature, joint.stiffness = [0.1, 0, 0], 0.1, [1.0, 0, 0]
+    cheetah = add_hinge_class(spec, "cheetah", damping=0.1, armature=0.1, stiffness=1.0)
     geom = cheetah.geom
     geom.contype, geom.conaffinity, geom.condim, geom.friction = 1, 1, 3, [0.4, 0.1, 0.1]
     torso = add_floor_and_torso(spec, TORSO_Z, floor_pos=(98, 0, 0), floor_size=(100, 0.8, 0.5))

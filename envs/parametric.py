@@ -19,6 +19,11 @@ import torch
 
 SCALE_MIN, SCALE_MAX = 0.5, 2.0
 ORIGINAL_DESIGN_VALUE = 1.0 / 3.0
+ROOT_BODY = "torso"  # the base body that the first links hang from
+
+
+class RobotDefinitionError(ValueError):
+    """A robot description that cannot work, with a message that names the mistake."""
 
 
 def design_to_scales(design: np.ndarray | torch.Tensor):
@@ -90,7 +95,12 @@ class StepContext:
 
 @dataclass(frozen=True)
 class ParametricRobot:
-    """Everything that defines a robot family; see `envs/cheetah.py` for an example."""
+    """Everything that defines a robot family; see `envs/hopper.py` for an example and
+    docs/robots.md for what each field means.
+
+    The static checks run here, at construction; `envs.builder.check_robot` adds those that
+    need the compiled model (sites, root joints, the shapes rewards and terminated return).
+    """
 
     name: str
     links: tuple[Link, ...]  # the design dimensions, in order
@@ -113,6 +123,46 @@ class ParametricRobot:
 
     def __post_init__(self):
         object.__setattr__(self, "design_names", tuple(link.name for link in self.links))
+        self._check()
+
+    def _check(self) -> None:
+        """Refuse a description whose mistake can be seen without building it."""
+        def fail(message: str):
+            raise RobotDefinitionError(f"robot {self.name!r}: {message}")
+
+        if not self.links:
+            fail("it has no links, so its design dimension would be zero; give it at least one Link "
+                 "(each link is one design dimension)")
+        known = [ROOT_BODY]
+        for link in self.links:
+            if link.name in known:
+                fail(f"link name {link.name!r} appears twice (or is the root body's); link names are the "
+                     f"design dimensions and must be unique")
+            if link.parent not in known:
+                fail(f"link {link.name!r} has parent {link.parent!r}, which is not a known parent "
+                     f"({', '.join(known)}); a link hangs from {ROOT_BODY!r} or from a link listed before it")
+            low, high = link.joint.range_deg
+            if not low <= 0.0 <= high:
+                fail(f"link {link.name!r}: joint {link.joint.name!r} has range {link.joint.range_deg} degrees, "
+                     f"which does not contain 0, the angle every episode starts at")
+            known.append(link.name)
+        for tip in self.tips:
+            if tip.parent not in self.design_names:
+                fail(f"tip {tip.name!r} has parent {tip.parent!r}, which is not one of the links "
+                     f"({', '.join(self.design_names)})")
+        if not self.objective_names:
+            fail("objective_names is empty; name one objective per column of what rewards() returns")
+        if len(set(self.objective_names)) != len(self.objective_names):
+            fail(f"objective_names {self.objective_names} repeats a name")
+        if not self.start_sites:
+            fail("start_sites is empty; name the site(s) whose lowest is lifted to start_clearance above the floor")
+        if self.control_substeps < 1 or self.episode_length < 1:
+            fail(f"control_substeps ({self.control_substeps}) and episode_length ({self.episode_length}) must be "
+                 f"positive integers")
+        try:
+            hash(self)  # models and checks are cached per robot
+        except TypeError as e:
+            fail(f"write its parts as tuples, not lists (links, sites, positions, ranges): {e}")
 
     @property
     def design_dim(self) -> int:

@@ -1,4 +1,5 @@
-"""What every planar robot's base shares: solver options, the floor, and a torso on root joints."""
+"""What every planar robot's base shares: solver options, motor and link-joint defaults, the
+floor, and a torso on root joints."""
 
 import mujoco
 
@@ -11,6 +12,23 @@ def new_spec(timestep: float, iterations: int, ls_iterations: int) -> mujoco.MjS
     spec.option.ls_iterations = ls_iterations
     spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_EULERDAMP
     return spec
+
+
+def limit_controls(spec: mujoco.MjSpec, limit: float = 1.0) -> None:
+    """Motors clamp their controls to [-limit, limit] (MJCF's `ctrllimited`, `ctrlrange`)."""
+    actuator = spec.default.actuator
+    actuator.ctrllimited, actuator.ctrlrange = mujoco.mjtLimited.mjLIMITED_TRUE, [-limit, limit]
+
+
+def add_hinge_class(spec: mujoco.MjSpec, name: str, damping: float, armature: float, stiffness: float = 0.0,
+                    axis=(0, 1, 0)) -> mujoco.MjsDefault:
+    """A default class for the links (`ParametricRobot.link_class`): limited hinges about `axis`
+    with this damping, armature and stiffness; its geom defaults are the caller's to set."""
+    link_class = spec.add_default(name, spec.default)
+    joint = link_class.joint
+    joint.type, joint.axis, joint.limited = mujoco.mjtJoint.mjJNT_HINGE, list(axis), mujoco.mjtLimited.mjLIMITED_TRUE
+    joint.damping, joint.armature, joint.stiffness = [damping, 0, 0], armature, [stiffness, 0, 0]
+    return link_class
 
 
 def add_floor_and_torso(spec: mujoco.MjSpec, torso_z: float, floor_pos, floor_size, **floor) -> mujoco.MjsBody:

@@ -8,7 +8,7 @@ __version__ = "0.1.0"
 
 
 def make_env(robot: str, num_worlds: int, device="cpu", seed: int = 0, sim=None):
-    """Batched torch environment of `robot` ("cheetah" or "walker"), one design per world."""
+    """Batched torch environment of `robot` (a built-in name or `path/to/robot.py:NAME`), one design per world."""
     from mocha_torch.env import make_env as _make_env
 
     return _make_env(robot, num_worlds, device, seed, sim)

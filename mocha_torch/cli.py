@@ -19,6 +19,19 @@ def _parse_vector(text: str, name: str) -> list[float]:
         raise SystemExit(f"error: --{name} must be comma-separated numbers, e.g. 0.1,0.2,0.3,0.4,0.5,0.6; got {text!r}")
 
 
+def _robot(text: str) -> str:
+    """A `robot` argument: a built-in robot's name, or a robot file `path/to/robot.py:NAME`, loaded
+    and checked now; a file is recorded by its absolute path, so that the run finds it again."""
+    from envs import RobotDefinitionError, get_robot
+
+    try:
+        return get_robot(text).name
+    except RobotDefinitionError as e:
+        raise argparse.ArgumentTypeError(f"{e} (docs/robots.md)") from None
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _check_device(device: str | None, fix: str = "use --device cpu") -> None:
     """Refuse a `--device` that torch cannot use here, before anything is built."""
     import torch
@@ -69,6 +82,7 @@ def cmd_train(args: argparse.Namespace, overrides: dict) -> None:
 def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
     import torch
 
+    from envs.loader import run_label
     from mocha_torch.runner.config import load_config_file, resolve
     from mocha_torch.runner.trainer import Trainer
 
@@ -76,14 +90,17 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         from mocha_torch.runner.checkpoint import load_checkpoint
         from mocha_torch.runner.trainer import CHECKPOINT
 
-        ignored = [f"--{k.replace('_', '-')}" for k in overrides if k not in (*RESUME_OPTIONS, "robot")]
-        ignored += [f"--{k.replace('_', '-')}" for k in ("config", "preset", "run_dir") if getattr(args, k)]
+        ignored = [f"--{k.replace('_', '-')}" for k in ("config", "preset", "run_dir") if getattr(args, k)]
         if ignored:
-            raise SystemExit(f"error: --resume continues {args.resume} with its own config; only "
-                             f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {', '.join(ignored)} "
-                             f"(start a new run with --run-dir to change them)")
+            raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
+                             f"cannot be given with it (start a new run with --run-dir instead)")
         # Checked before anything is built: a refused checkpoint or another robot's run costs nothing.
         config = load_checkpoint(Path(args.resume) / CHECKPOINT)["config"]
+        changed = _changed_options(overrides, config)
+        if changed:
+            raise SystemExit(f"error: --resume continues {args.resume} with its own config; only "
+                             f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {'; '.join(changed)} "
+                             f"(leave them out, give the run's own values, or start a new run with --run-dir)")
         if config["robot"] != args.robot:
             raise SystemExit(f"error: {args.resume} is a {config['robot']} run, not {args.robot}; "
                              f"resume it with mocha-torch train {config['robot']} --resume {args.resume}")
@@ -103,7 +120,7 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         from_preset = "device" not in {**file_overrides, **overrides}
         _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if from_preset
                       else "use --device cpu")
-        run_dir = Path(args.run_dir or f"runs/{cfg.robot}-{cfg.arch}-seed{cfg.seed}")
+        run_dir = Path(args.run_dir or f"runs/{run_label(cfg.robot)}-{cfg.arch}-seed{cfg.seed}")
         if (run_dir / "checkpoint.pt").exists():
             raise SystemExit(f"error: {run_dir} already holds a run; continue it with --resume {run_dir} "
                              f"or choose another --run-dir")
@@ -111,6 +128,25 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
             _check_writable(run_dir, "--run-dir")
         trainer = Trainer(cfg, run_dir, dist=dist)
     trainer.run()
+
+
+def _changed_options(overrides: dict, config: dict) -> list[str]:
+    """The options of `overrides` (beyond `RESUME_OPTIONS`) whose value differs from the run's
+    `config`, each as `--name V (the run has W)`; an option given with the run's own value is no change."""
+    from mocha_torch.runner.config import _coerce, flatten
+
+    saved = flatten(config)
+    changed = []
+    for name, value in overrides.items():
+        if name in RESUME_OPTIONS or name == "robot" or name not in saved:
+            continue
+        try:
+            same = _coerce(value, saved[name], name) == _coerce(saved[name], saved[name], name)
+        except ValueError:
+            same = False
+        if not same:
+            changed.append(f"--{name.replace('_', '-')} {value} (the run has {saved[name]})")
+    return changed
 
 
 def cmd_export_design(args: argparse.Namespace) -> None:
@@ -139,6 +175,10 @@ def add_search_options(parser, cls) -> None:
     docs = field_docs(cls)
     presets = {name: preset_config(cls, name) for name in cls.PRESETS}
     for f in dataclasses.fields(cls):
+        if "option" in f.metadata:  # a repeatable text option (--constraint EXPR), the same in every preset
+            parser.add_argument(f.metadata["option"], dest=f.name, action="append", default=None,
+                                metavar=f.metadata["metavar"], help=docs.get(f.name, ""))
+            continue
         values = {name: getattr(cfg, f.name) for name, cfg in presets.items()}
         shown = {name: " ".join(map(str, v)) if isinstance(v, tuple) else v for name, v in values.items()}
         default = (f"default {shown['gpu']}" if len(set(shown.values())) == 1
@@ -152,7 +192,7 @@ def add_search_options(parser, cls) -> None:
 def search_config(args, cls, preset: str | None = None):
     """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
     for this machine), then the options `add_search_options` made that were given. Counts must
-    be positive."""
+    be positive; repeated options (`--constraint`) become tuples."""
     import dataclasses
 
     from mocha_torch.search.presets import default_device, preset_config, preset_name
@@ -317,9 +357,37 @@ def cmd_gallery(args) -> None:
     print(f"wrote {args.output}: {len(chosen)} designs")
 
 
+def cmd_explore(args) -> None:
+    import time
+
+    from mocha_torch.explorer import NoSearchError, build_page, serve
+
+    if not 0 <= args.port < 65536:
+        raise SystemExit(f"error: --port must be in 0..65535 (0: any free port), got {args.port}")
+    try:
+        if args.serve:
+            build_page(args.run_dir, pictures=False)  # refuses an unsearched run before serving anything
+            try:
+                serve(args.run_dir, args.port, pictures=not args.no_pictures)
+            except OSError as e:
+                raise SystemExit(f"error: cannot serve on 127.0.0.1:{args.port} ({e.strerror or e}); "
+                                 f"choose another --port") from None
+            return
+        output = Path(args.output or Path(args.run_dir) / "explorer.html")
+        start = time.perf_counter()
+        page = build_page(args.run_dir, pictures=not args.no_pictures)
+    except (NoSearchError, RuntimeError) as e:
+        raise SystemExit(f"error: {e}") from None
+    _check_writable(output.absolute().parent, "-o")
+    output.write_text(page)
+    print(f"wrote {output} ({len(page) / 1e6:.1f} MB, {time.perf_counter() - start:.1f} s); open it in a browser")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from envs import ROBOTS
+    from envs import ROBOTS, SPEC_FORMAT
     from mocha_torch.runner.config import PRESETS
+
+    robot_help = f"a built-in robot ({', '.join(sorted(ROBOTS))}) or a robot file {SPEC_FORMAT} (docs/robots.md)"
 
     parser = argparse.ArgumentParser(prog="mocha-torch", description="Multi-objective robot co-design with hypernetworks.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -327,7 +395,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="train the MDH (or MDMLP) with MO-PPO",
                            description="Train a Multi-Objective Design Hypernetwork with MO-PPO. Later sources "
                                        "override earlier ones: defaults < preset < --config file < options.")
-    train.add_argument("robot", choices=sorted(ROBOTS))
+    train.add_argument("robot", type=_robot, help=robot_help)
     train.add_argument("--preset", choices=list(PRESETS), help="paper: MOCHA's training recipe (docs/fidelity.md); "
                        "paper-fast: the same, captured and compiled (docs/performance.md); cpu: small sizes "
                        "(default: paper if torch sees a GPU, else cpu)")
@@ -400,9 +468,23 @@ def build_parser() -> argparse.ArgumentParser:
     gallery.add_argument("--width", type=int, default=320, help="width of each picture in pixels (default 320)")
     gallery.add_argument("--height", type=int, default=240, help="height of each picture in pixels (default 240)")
 
+    explore = sub.add_parser("explore", help="interactive Pareto front of a searched run (one offline HTML page)",
+                             description="Write one self-contained HTML page (plotly.js and the data inlined; it "
+                                         "opens offline) of a run's Design Pareto front: linked 3-D/2-D front, "
+                                         "parallel coordinates and table, each design's picture and MJCF, the "
+                                         "generalist's fronts and the training curves. Needs mocha-torch pareto "
+                                         "RUN_DIR first.")
+    explore.add_argument("run_dir")
+    explore.add_argument("-o", "--output", help="the page (default RUN_DIR/explorer.html)")
+    explore.add_argument("--serve", action="store_true", help="serve the page on 127.0.0.1 instead, rebuilt on "
+                                                              "each request; Ctrl-C stops")
+    explore.add_argument("--port", type=int, default=8000, help="port of --serve (default 8000; 0: any free port)")
+    explore.add_argument("--no-pictures", action="store_true", help="leave out the pictures of the designs "
+                                                                    "(rendering needs EGL or OSMesa)")
+
     export = sub.add_parser("export-design", help="write the MJCF of one design")
-    export.add_argument("robot", choices=sorted(ROBOTS))
-    export.add_argument("--design", required=True, help="comma-separated design in [0,1]^6 (1/3 is the original)")
+    export.add_argument("robot", type=_robot, help=robot_help)
+    export.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim (1/3 is the original)")
     export.add_argument("-o", "--output", default="-", help="output file (default: stdout)")
     parser.commands = sub.choices  # name -> its parser, for errors that name the command's own options
     return parser
@@ -437,7 +519,7 @@ def main(argv: list[str] | None = None) -> None:
             cmd_export_design(args)
         else:
             {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate,
-             "render": cmd_render, "gallery": cmd_gallery}[args.command](args)
+             "render": cmd_render, "gallery": cmd_gallery, "explore": cmd_explore}[args.command](args)
     except ValueError as e:  # bad input: one clear line, no traceback
         raise SystemExit(f"error: {e}") from None
     except OSError as e:  # a file that cannot be read or written (permissions, a full disk)

@@ -234,5 +234,5 @@ def resolve_device(device: str | torch.device) -> torch.device:
 
 def make_env(robot: str, num_worlds: int, device: str | torch.device = "cpu", seed: int = 0,
              sim: SimConfig | None = None) -> MochaEnv:
-    """Batched environment of robot `robot` ("cheetah" or "walker")."""
+    """Batched environment of robot `robot`: a built-in name or a robot file `path/to/robot.py:NAME`."""
     return MochaEnv(get_robot(robot), num_worlds, device, seed, sim)

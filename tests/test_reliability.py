@@ -140,7 +140,13 @@ def _one_entry_front() -> str:
 
 CASES: list[Case] = [
     # --- mocha-torch train -------------------------------------------------------------------
-    cli(T, "train ant", "exit 2", "invalid choice: 'ant'", "choose from 'cheetah', 'walker'"),
+    cli(T, "train ant", "exit 2", "unknown robot 'ant'",
+        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
+    cli(T, "train {tmp}/hopper.py", "exit 2", "names a file but not the robot in it",
+        "write path/to/robot.py:NAME, NAME being the ParametricRobot it defines"),
+    cli(T, "train {tmp}/hopper.py:HOPPER", "exit 2", "start site 'heel' does not exist",
+        "the model's sites are: torso, sole", files={"hopper.py": "import dataclasses, envs.hopper; HOPPER = dataclasses.replace(envs.hopper.HOPPER, "
+                           "start_sites=('heel',))"}),
     cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'paper', 'paper-fast', 'cpu'"),
     cli(T, "train cheetah --desings 8", "exit 2", "unrecognized arguments: --desings 8", "did you mean --designs?"),
     cli(T, "train cheetah --designs abc", "exit 1", "config field 'designs' expects an integer (like 8), got 'abc'",
@@ -218,7 +224,9 @@ CASES: list[Case] = [
     cli("run directory", "train walker --resume {run}", "exit 1", "is a cheetah run, not walker",
         "resume it with mocha-torch train cheetah --resume"),
     cli("run directory", "train cheetah --resume {run} --designs 8", "exit 1",
-        "only --steps, --progress may change, not --designs", "start a new run with --run-dir"),
+        "only --steps, --progress may change, not --designs 8 (the run has 2)", "give the run's own values"),
+    cli("run directory", "train cheetah --resume {run} --preset cpu", "exit 1",
+        "--preset cannot be given with it", "start a new run with --run-dir instead"),
     cli("run directory", "train cheetah --resume {tmp}/run", "exit 1", "is truncated or is not a torch checkpoint",
         "resume from an earlier checkpoint_<iteration>.pt", files={"run/checkpoint.pt": CORRUPT["truncated"][1]}),
     cli("run directory", "pareto {tmp}/missing", "exit 1", "no checkpoint at", "train first"),
@@ -243,6 +251,21 @@ CASES: list[Case] = [
         "--tradeoffs must be at least the 3 objectives of cheetah", "use --tradeoffs 3 or more"),
     cli("CLI pareto, generalist", "pareto {run} --device tpu", "exit 1", "--device tpu is not supported",
         "use --device cpu or --device cuda"),
+    cli("CLI pareto, generalist", "pareto {run} --constraint 'bthihg + bshin <= 2.5'", "exit 1",
+        "unknown quantity 'bthihg' in constraint", "(did you mean bthigh?); cheetah has: fthigh, fshin"),
+    cli("CLI pareto, generalist", "generalist {run} --constraint 'mass = 30'", "exit 1",
+        "cannot read constraint 'mass = 30': invalid syntax", "write one inequality such as 'bthigh + bshin <= 2.5'"),
+    cli("CLI pareto, generalist", "pareto {run} --constraint 'bthigh + 1'", "exit 1", "it is not an inequality",
+        "write one inequality such as"),
+    cli("CLI pareto, generalist", "pareto {run} --constraint \"__import__('os').system('ls') <= 1\"", "exit 1",
+        "__import__('os').system(...) is not allowed, only min, max and abs", "write one inequality such as"),
+    cli("CLI pareto, generalist", "pareto {run} --constraint '1 < bthigh < 2'", "exit 1", "it chains comparisons",
+        "give each as its own --constraint"),
+    cli("CLI pareto, generalist", "pareto {run} --constraint 'bthigh >= 1.5' --constraint 'bthigh + bshin <= 2'",
+        "exit 1", "no design satisfies every constraint (none of 16384 Sobol designs does): 'bthigh + bshin <= 2' "
+        "fails most", "loosen or drop it"),
+    cli("CLI pareto, generalist", "generalist {run} --constraint 'mass >= 100'", "exit 1",
+        "no design satisfies every constraint", "'mass >= 100' fails most (100.0% of them"),
     # --- mocha-torch render / gallery --------------------------------------------------------
     cli(V, f"render {{run}} --design {D6} --tradeoff 1,1,0 -o {{tmp}}/x.mp4", "exit 1",
         "trade-offs are off the simplex: rows must sum to 1", "renormalise"),
@@ -278,8 +301,8 @@ CASES: list[Case] = [
     cli(E, f"evaluate {{run}} --design {D6} --tradeoff {W3} --steps 0", "exit 1",
         "--steps must be a positive integer, got 0", "must be a positive integer"),
     # --- mocha-torch export-design -----------------------------------------------------------
-    cli("CLI export-design", "export-design ant --design 0.5", "exit 2", "invalid choice: 'ant'",
-        "choose from 'cheetah', 'walker'"),
+    cli("CLI export-design", "export-design ant --design 0.5", "exit 2", "unknown robot 'ant'",
+        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
     cli("CLI export-design", "export-design cheetah --design 0.5,0.5", "exit 1", "got shape (2,)",
         "cheetah designs have 6 entries (fthigh, fshin, ffoot, bthigh, bshin, bfoot)"),
     cli("CLI export-design", "export-design cheetah --design 1.5,0,0,0,0,0", "exit 1", "is outside [0, 1]",
@@ -303,7 +326,8 @@ CASES: list[Case] = [
     api("device", 'mt.load_run(RUN_DIR, device="cuda")', "ValueError", "torch sees no GPU", "use device='cpu'",
         lambda fx: mt.load_run(fx.run_dir, device="cuda"), gpu_less=True),
     # --- Python API --------------------------------------------------------------------------
-    api("Python API", 'mt.make_env("ant", 2)', "ValueError", "unknown robot 'ant'", "choose one of: cheetah, walker",
+    api("Python API", 'mt.make_env("ant", 2)', "ValueError", "unknown robot 'ant'",
+        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME",
         lambda fx: mt.make_env("ant", 2)),
     api("Python API", 'mt.make_env("cheetah", 0)', "ValueError", "num_worlds must be a positive integer, got 0",
         "must be a positive integer",
@@ -472,6 +496,17 @@ def test_resume_refuses_a_bad_checkpoint_and_changes_nothing(kind, fx):
         main(["train", robot, "--resume", str(run), "--steps", str(10 * TINY_STEPS)])
     assert isinstance(info.value.code, str) and info.value.code.startswith("error: ") and problem in info.value.code
     assert _snapshot(run) == before
+
+
+def test_resume_accepts_options_that_repeat_the_runs_own_values(fx):
+    """`train --resume` with options equal to what the run already has (a CPU run resumed with
+    --device cpu, its own --designs) continues it; only a different value is refused."""
+    run = fx.tmp / "same"
+    shutil.copytree(fx.run_dir, run)
+    iteration = load_checkpoint(run / "checkpoint.pt")["iteration"]
+    main(["train", "cheetah", "--resume", str(run), "--device", "cpu", "--designs", "2", "--ppo.clip", "0.1",
+          "--steps", str((iteration + 1) * TINY_STEPS), "--progress", "false"])
+    assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
 
 
 def test_readme_python_api_load_run_exists():

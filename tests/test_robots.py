@@ -9,7 +9,13 @@ from envs.builder import compile_design, design_mjcf, start_qpos
 from envs.parametric import design_to_scales
 
 RNG = np.random.default_rng(1)
+# fractions of the box: both corners and six random designs, the same for every robot's width
 DESIGNS = [np.zeros(6), np.ones(6), *RNG.random((6, 6))]
+
+
+def sized(design: np.ndarray, robot) -> np.ndarray:
+    """`design` cut to the robot's design dimension."""
+    return design[: robot.design_dim]
 
 
 def anchor_world(model, data, joint_name):
@@ -29,6 +35,7 @@ def test_a_link_scales_its_capsule_and_its_children_positions(name, design):
     """MOCHA's `change_link_length`: a link's capsule position and half-length and its child
     bodies' positions are multiplied by its scale; its own position and its sites are not."""
     robot = get_robot(name)
+    design = sized(design, robot)
     original, scaled = compile_design(robot, robot.original_design()), compile_design(robot, design)
     scale_of = dict(zip(robot.design_names, design_to_scales(design)))
     for link in robot.links:
@@ -50,14 +57,14 @@ def test_a_link_scales_its_capsule_and_its_children_positions(name, design):
 def test_mass_grows_with_capsule_volume_at_constant_density(name):
     robot = get_robot(name)
     densities = []
-    for design in [robot.original_design(), *DESIGNS]:
+    for design in [robot.original_design(), *(sized(d, robot) for d in DESIGNS)]:
         model = compile_design(robot, design)
         capsules = model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
         r, h = model.geom_size[capsules, 0], model.geom_size[capsules, 1]
         volume = np.sum(np.pi * r**2 * 2 * h + 4 / 3 * np.pi * r**3)
         densities.append(model.body_mass.sum() / volume)
     assert np.allclose(densities, densities[0], rtol=1e-5)
-    light, heavy = compile_design(robot, np.zeros(6)), compile_design(robot, np.ones(6))
+    light, heavy = compile_design(robot, np.zeros(robot.design_dim)), compile_design(robot, np.ones(robot.design_dim))
     assert light.body_mass.sum() < compile_design(robot, robot.original_design()).body_mass.sum() < heavy.body_mass.sum()
 
 
@@ -120,7 +127,7 @@ def test_original_walker_is_the_authors():
 @pytest.mark.parametrize("name", sorted(ROBOTS))
 def test_exported_mjcf_compiles_to_the_same_model(name):
     robot = get_robot(name)
-    design = RNG.random(6)
+    design = RNG.random(robot.design_dim)
     exported = mujoco.MjModel.from_xml_string(design_mjcf(robot, design))
     built = compile_design(robot, design)
     for field in ("body_pos", "body_mass", "body_inertia", "geom_size", "geom_pos", "jnt_pos", "dof_invweight0"):
@@ -130,9 +137,37 @@ def test_exported_mjcf_compiles_to_the_same_model(name):
     assert set(robot.sites) | set(robot.start_sites) <= sites
 
 
+def test_original_hopper_is_dm_controls():
+    """dm_control's and MO-Playground's `hopper.xml` with the pelvis fixed to the torso: thigh
+    0.33, leg (their calf) 0.32, foot from -0.08 to 0.17, their joint defaults, ranges and gears."""
+    robot = get_robot("hopper")
+    model = compile_design(robot, robot.original_design())
+    expected_pos = {"torso": (0, 0, 0), "thigh": (0, 0, -0.25), "leg": (0, 0, -0.33), "foot": (0, 0, -0.32)}
+    for body, pos in expected_pos.items():
+        np.testing.assert_allclose(model.body(body).pos, pos, atol=1e-9)
+    for geom, (radius, half_length) in {"torso": (0.0653, 0.125), "pelvis": (0.065, 0.075), "thigh": (0.04, 0.165),
+                                        "leg": (0.03, 0.16), "foot": (0.04, 0.125)}.items():
+        np.testing.assert_allclose(model.geom(geom).size[:2], (radius, half_length), rtol=1e-6)
+    np.testing.assert_allclose(model.geom("foot").pos, (0.045, 0, 0), atol=1e-9)
+    legs = slice(3, None)
+    np.testing.assert_allclose(model.dof_damping[legs], 0.05)
+    np.testing.assert_allclose(model.dof_armature[legs], 0.2)
+    assert not model.dof_damping[:3].any() and not model.jnt_stiffness.any()
+    for joint, limits in {"hip": (-170, 10), "knee": (-5, 150), "ankle": (-45, 45)}.items():
+        np.testing.assert_allclose(np.rad2deg(model.jnt_range[model.joint(joint).id]), limits, rtol=1e-5)
+    np.testing.assert_allclose(model.actuator_gear[:, 0], [40, 30, 10])
+    body_geoms = model.geom_bodyid > 0  # only the foot-floor pair touches
+    assert model.npair == 1 and not model.geom_contype[body_geoms].any() and not model.geom_conaffinity[body_geoms].any()
+    assert model.opt.timestep == 0.01 and model.opt.iterations == 4 and model.opt.ls_iterations == 10
+    assert model.body_mass.sum() == pytest.approx(12.439, abs=1e-3)
+    heights = site_heights(model, start_qpos(robot, model))
+    assert heights["sole"] == pytest.approx(0.02) and heights["torso"] == pytest.approx(0.96)
+
+
 def test_unknown_robot_names_the_known_ones():
-    with pytest.raises(ValueError, match="unknown robot 'hopper'; choose one of: cheetah, walker"):
-        get_robot("hopper")
+    with pytest.raises(ValueError, match="unknown robot 'ant'; choose one of: cheetah, hopper, walker, or load your "
+                                         "own robot file as path/to/robot.py:NAME"):
+        get_robot("ant")
 
 
 @pytest.mark.parametrize("design, message", [

@@ -114,6 +114,55 @@ def test_generalist_writes_the_generalist_and_specialists(run_dir, capsys):
     assert (out / "designs.csv").exists() and (out / "fronts.png").stat().st_size > 1000
 
 
+CONSTRAINTS = ["bthigh + bshin <= 2.5", "mass < 24"]
+"""Each cuts off a share of the cheetah's designs (mass runs from 16.7 to 31.0 kg)."""
+
+
+def _constraint_texts(options: list[str]) -> list[str]:
+    return [option for pair in zip(["--constraint"] * len(options), options) for option in pair]
+
+
+def test_constrained_pareto_records_every_constraint_and_keeps_to_them(run_dir, tmp_path, capsys):
+    from envs.builder import compile_design
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
+    main(["pareto", str(run), *PARETO_TINY, *_constraint_texts(CONSTRAINTS)])
+    printed = capsys.readouterr().out
+    assert f"subject to {CONSTRAINTS[0]} and {CONSTRAINTS[1]}" in printed and "of the design space satisfies" in printed
+    out = run / "pareto"
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["constraints"] == CONSTRAINTS and summary["config"]["constraints"] == CONSTRAINTS
+    assert 0 < summary["per_seed"][0]["feasible_evaluations"] <= summary["per_seed"][0]["evaluations"]
+    saved = json.loads((out / "front.json").read_text())
+    assert saved["constraints"] == CONSTRAINTS
+    cheetah = get_robot("cheetah")
+    for rows in (saved["front"], list(csv.DictReader(open(out / "front.csv"))),
+                 list(csv.DictReader(open(out / "archive_front.csv")))):
+        for row in rows:
+            g = [float(row["constraint_0"]), float(row["constraint_1"])]
+            assert max(g) <= 0.0
+            scale = {name: float(row[f"scale_{name}"]) for name in cheetah.design_names}
+            assert g[0] == pytest.approx(scale["bthigh"] + scale["bshin"] - 2.5, abs=1e-9)
+            mass = compile_design(cheetah, [float(row[f"d_{n}"]) for n in cheetah.design_names]).body_mass.sum()
+            assert g[1] == pytest.approx(mass - 24, abs=1e-3)
+
+
+def test_constrained_generalist_chooses_feasible_designs_and_records_them(run_dir, tmp_path, capsys):
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
+    main(["generalist", str(run), *GENERALIST_TINY, *_constraint_texts(CONSTRAINTS)])
+    assert "budget (cpu): SCBO batches of 4 designs" in capsys.readouterr().out
+    summary = json.loads((run / "generalist" / "generalist.json").read_text())
+    assert summary["constraints"] == CONSTRAINTS and 0 < summary["feasible_evaluated"] <= summary["evaluated"]
+    for design in summary["designs"]:
+        g = [design["constraint_0"], design["constraint_1"]]
+        assert design["feasible"] == (max(g) <= 0.0)
+        assert design["label"] == "original" or design["feasible"]  # the original robot is only a reference
+    rows = list(csv.DictReader(open(run / "generalist" / "designs.csv")))
+    assert {"constraint_0", "constraint_1", "feasible"} <= set(rows[0])
+
+
 def test_generalist_refuses_too_few_tradeoffs_for_the_corners(run_dir):
     with pytest.raises(SystemExit, match="--tradeoffs must be at least the 3 objectives of cheetah"):
         main(["generalist", str(run_dir), *GENERALIST_TINY, "--tradeoffs", "2"])

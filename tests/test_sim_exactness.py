@@ -27,10 +27,17 @@ from mocha_torch.sim.design_fields import UNBATCHABLE_OK
 
 STEPS = 100
 RNG = np.random.default_rng(7)
-# two original worlds (their drift sets the tolerance), the two corners, five random designs
+# two original worlds (their drift sets the tolerance), the two corners, five random designs;
+# a robot with fewer design dimensions takes the first columns
 DESIGNS = np.concatenate([np.full((2, 6), 1 / 3), np.zeros((1, 6)), np.ones((1, 6)), RNG.random((5, 6))]).astype(np.float32)
 N = len(DESIGNS)
 N_ORIGINAL = 2
+ROBOT_NAMES = ["cheetah", "hopper", "walker"]
+
+
+def designs_of(robot) -> np.ndarray:
+    """`DESIGNS` [N, design_dim] of `robot`."""
+    return DESIGNS[:, : robot.design_dim]
 
 
 def converged(robot):
@@ -44,21 +51,21 @@ def converged(robot):
 
 def make(robot):
     env = MochaEnv(robot, N, sim=SimConfig(check_inputs=False))
-    env.set_designs(torch.as_tensor(DESIGNS))
+    env.set_designs(torch.as_tensor(designs_of(robot)))
     env.reset()
     return env
 
 
 def c_models(robot):
-    return [mujoco.MjModel.from_xml_string(design_mjcf(robot, d.astype(np.float64))) for d in DESIGNS]
+    return [mujoco.MjModel.from_xml_string(design_mjcf(robot, d.astype(np.float64))) for d in designs_of(robot)]
 
 
-@pytest.mark.parametrize("name", ["cheetah", "walker"])
+@pytest.mark.parametrize("name", ROBOT_NAMES)
 def test_every_batched_field_equals_the_designs_own_model(name):
     robot = get_robot(name)
     env = make(robot)
     fields = [f.name for f in dataclasses.fields(mjw_types.Model) if warp_util.is_array_spec(f.type)]
-    for i, design in enumerate(DESIGNS):
+    for i, design in enumerate(designs_of(robot)):
         reference = mjw.put_model(compile_design(robot, design.astype(np.float64)))
         for field in fields:
             ours, theirs = getattr(env.sim.model, field), getattr(reference, field)
@@ -95,14 +102,14 @@ def drift(robot, env, teacher_forced: bool, actions: np.ndarray) -> np.ndarray:
     return worst
 
 
-CASES = [("cheetah", True), ("walker", True)]
+CASES = [(name, True) for name in ROBOT_NAMES]
 
 
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{'teacher' if c[1] else 'free'}")
 def case(request):
     name, teacher = request.param
     robot = converged(get_robot(name))
-    actions = np.random.default_rng(3).uniform(-1, 1, (STEPS, N, 6)).astype(np.float32)
+    actions = np.random.default_rng(3).uniform(-1, 1, (STEPS, N, robot.design_dim)).astype(np.float32)  # one motor a link
     return robot, teacher, actions
 
 

@@ -27,7 +27,7 @@ class TrainConfig:
     """Everything a training run needs; sizes derived from it are computed in one place."""
 
     robot: str = "cheetah"
-    """Robot to co-design: cheetah or walker."""
+    """Robot to co-design: a built-in robot (envs.ROBOTS) or a robot file path/to/robot.py:NAME (docs/robots.md)."""
     arch: str = "mdh"
     """Network: mdh (the hypernetwork) or mlp (the parameter-matched MDMLP baseline)."""
     steps: int = 3_000_000_000

@@ -10,24 +10,29 @@ the search is scored two ways:
   and the metrics are those of the re-evaluated returns. "Tied" re-evaluates each chosen
   design conditioned on `w*` itself instead of its `w~`.
 
-Random search with the same number of evaluations goes through both.
+Random search with the same number of evaluations goes through both. Design constraints
+(`--constraint`, `mocha_torch/search/constraints.py`) bind both searches: NSGA-III through
+pymoo's inequality constraints, random search by rejection; the fronts hold feasible
+candidates only.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import ClassVar
 
 import numpy as np
 
+from envs import get_robot
 from envs.parametric import design_to_scales
 from mocha_torch.runner.run import Run
+from mocha_torch.search.constraints import ConstraintSet
 from mocha_torch.search.metrics import front_metrics
 from mocha_torch.search.objective import PolicyReturns
 from mocha_torch.search.pareto import (
-    SearchResult, archive_front, das_dennis_partitions, design_pareto_set, random_search, search_design_front,
-    simplex_grid,
+    SearchResult, archive_front, das_dennis_partitions, design_pareto_set, evaluate_candidates, random_candidates,
+    search_design_front, simplex_grid,
 )
 
 METRICS = ("hypervolume", "spacing", "size")
@@ -58,13 +63,32 @@ class ParetoConfig:
     """One search per seed; with several, the summary gives mean and standard deviation."""
     steps: int = 500
     """Episode length of every rollout."""
+    constraints: tuple[str, ...] = field(default=(), metadata={"option": "--constraint", "metavar": "EXPR"})
+    """Design constraint, e.g. 'bthigh + bshin <= 2.5' or 'mass < 30' (repeatable; docs/search.md lists the
+    quantities); every design of the fronts satisfies them all."""
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch pareto` prints it."""
         rollouts = "1 rollout" if self.trials == 1 else f"{self.trials} rollouts"
         return (f"population {self.pop_size} x {self.generations} generations "
                 f"({self.pop_size * self.generations} evaluations), {rollouts} of {self.steps} steps, "
-                f"{len(self.seeds)} seed{'s' if len(self.seeds) > 1 else ''}")
+                f"{len(self.seeds)} seed{'s' if len(self.seeds) > 1 else ''}") + describe_constraints(self.constraints)
+
+
+def describe_constraints(texts) -> str:
+    """`, subject to A and B` for the constraint texts, or nothing."""
+    return f", subject to {' and '.join(texts)}" if texts else ""
+
+
+def search_constraints(robot, texts, progress=print) -> ConstraintSet:
+    """The parsed constraints of a search, refused at once where no design of a large Sobol sample
+    satisfies them all (a ValueError naming the constraint that fails most)."""
+    constraints = ConstraintSet(robot, texts)
+    if len(constraints):
+        share = constraints.check_feasible(robot.design_dim)
+        progress(f"constraints: {share:.1%} of the design space satisfies {' and '.join(constraints.texts)} "
+                 f"(a Sobol sample)")
+    return constraints
 
 
 def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: PolicyReturns,
@@ -74,7 +98,8 @@ def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: 
     index = design_pareto_set(archive, w_star)  # [E]
     w_tilde, designs = archive.tradeoffs[index], archive.designs[index]
     fresh = objective(w_tilde, designs)
-    result = {"index": index, "w_star": w_star, "w_tilde": w_tilde, "designs": designs, "returns": fresh,
+    g = None if archive.constraints is None else archive.constraints[index]
+    result = {"index": index, "w_star": w_star, "w_tilde": w_tilde, "designs": designs, "returns": fresh, "g": g,
               "search_returns": archive.returns[index], "metrics": front_metrics(fresh),
               "w_distance": np.abs(w_tilde - w_star).sum(-1) / 2}  # total-variation distance, in [0, 1]
     if tied:
@@ -83,26 +108,33 @@ def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: 
     return result
 
 
-def search_seed(objective: PolicyReturns, cfg: ParetoConfig, seed: int, progress=print) -> dict:
-    """One seed's NSGA-III search and random search, scored by both fronts."""
+def search_seed(objective: PolicyReturns, cfg: ParetoConfig, seed: int, progress=print,
+                constraints: ConstraintSet | None = None) -> dict:
+    """One seed's NSGA-III search and random search, scored by both fronts (over feasible
+    candidates only, with `constraints`)."""
     n_obj, dim = objective.robot.n_obj, objective.robot.design_dim
     if cfg.pop_size < n_obj:
         raise ValueError(f"--pop-size must be at least the {n_obj} objectives of {objective.robot.name} (the initial "
                          f"population holds the simplex corners), got {cfg.pop_size}; use --pop-size {n_obj} or more")
     w_star = simplex_grid(n_obj, das_dennis_partitions(n_obj, cfg.eval_points))
+    # Drawn first: a constraint set that rejection cannot satisfy fails before any rollout.
+    random_x = random_candidates(n_obj, dim, cfg.pop_size * cfg.generations, seed, constraints)
     start = time.perf_counter()
 
     def report(generation, archive):
-        best = front_metrics(archive.returns)
-        progress(f"seed {seed} generation {generation}/{cfg.generations}: {len(archive.returns)} evaluated, "
+        best = front_metrics(archive.returns[archive.feasible])
+        feasible = "" if archive.constraints is None else f" ({int(archive.feasible.sum())} feasible)"
+        progress(f"seed {seed} generation {generation}/{cfg.generations}: {len(archive.returns)} evaluated{feasible}, "
                  f"archive front hypervolume {best['hypervolume']:.4g} ({best['size']} points)")
 
-    archive = search_design_front(objective, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report)
+    archive = search_design_front(objective, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report,
+                                  constraints=constraints)
     search_s = time.perf_counter() - start
-    random = random_search(objective, n_obj, dim, len(archive.returns), seed)
+    random = evaluate_candidates(objective, random_x[: len(archive.returns)], n_obj, constraints)
     return {"seed": seed, "search_s": search_s, "evaluations": len(archive.returns),
-            "archive": archive, "random_archive": random,
-            "archive_front": {"nsga3": front_metrics(archive.returns), "random": front_metrics(random.returns)},
+            "feasible_evaluations": int(archive.feasible.sum()), "archive": archive, "random_archive": random,
+            "archive_front": {"nsga3": front_metrics(archive.returns[archive.feasible]),
+                              "random": front_metrics(random.returns)},
             "design_pareto_set": {"nsga3": select_and_reevaluate(archive, w_star, objective, tied=True),
                                   "random": select_and_reevaluate(random, w_star, objective)},
             "total_s": time.perf_counter() - start}
@@ -115,13 +147,15 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> d
     before the next seed starts (a search stopped later keeps the seeds already done).
     """
     seeds = []
+    constraints = search_constraints(get_robot(run.config.robot), cfg.constraints, progress)  # before any rollout
 
     def result() -> dict:
-        return {"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds)}
+        return {"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds),
+                "constraints": constraints.texts}
 
     for seed in cfg.seeds:
         objective = PolicyReturns(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
-        seeds.append(search_seed(objective, cfg, seed, progress))
+        seeds.append(search_seed(objective, cfg, seed, progress, constraints))
         front, dps = seeds[-1]["archive_front"], seeds[-1]["design_pareto_set"]
         progress(f"seed {seed}: archive front hypervolume {front['nsga3']['hypervolume']:.4g} "
                  f"(random {front['random']['hypervolume']:.4g}) | Design Pareto set "
@@ -168,24 +202,34 @@ def design_columns(robot, d: np.ndarray) -> dict[str, float]:
     return row
 
 
-def candidate_row(robot, w_tilde: np.ndarray, design: np.ndarray, returns: np.ndarray) -> dict[str, float]:
-    """One evaluated candidate: its w~, its design (`design_columns`) and its returns."""
+def constraint_columns(g: np.ndarray | None) -> dict[str, float]:
+    """One design's constraint values `g [C]` as columns `constraint_0`, ... (satisfied where `<= 0`;
+    the texts, in this order, are in the files' `constraints`)."""
+    return {} if g is None else {f"constraint_{i}": float(v) for i, v in enumerate(g)}
+
+
+def candidate_row(robot, w_tilde: np.ndarray, design: np.ndarray, returns: np.ndarray,
+                  g: np.ndarray | None = None) -> dict[str, float]:
+    """One evaluated candidate: its w~, its design (`design_columns`), its constraint values and its returns."""
     names = robot.objective_names
     row = {f"w_tilde_{n}": float(v) for n, v in zip(names, w_tilde)}
-    row |= design_columns(robot, design)
+    row |= design_columns(robot, design) | constraint_columns(g)
     return row | {f"return_{n}": float(v) for n, v in zip(names, returns)}
 
 
 def front_rows(result: dict, robot) -> list[dict]:
     """One row per evaluation trade-off of a Design Pareto set: w*, then `candidate_row` with
     the re-evaluated returns (for JSON and CSV)."""
-    names = robot.objective_names
+    names, g = robot.objective_names, result.get("g")
     return [{f"w_star_{n}": float(v) for n, v in zip(names, result["w_star"][e])}
-            | candidate_row(robot, result["w_tilde"][e], result["designs"][e], result["returns"][e])
+            | candidate_row(robot, result["w_tilde"][e], result["designs"][e], result["returns"][e],
+                            None if g is None else g[e])
             for e in range(len(result["w_star"]))]
 
 
 def archive_front_rows(archive: SearchResult, robot) -> list[dict]:
     """One `candidate_row` per entry of the archive front, with the returns the search saw."""
-    return [candidate_row(robot, archive.tradeoffs[i], archive.designs[i], archive.returns[i])
+    g = archive.constraints
+    return [candidate_row(robot, archive.tradeoffs[i], archive.designs[i], archive.returns[i],
+                          None if g is None else g[i])
             for i in archive_front(archive)]

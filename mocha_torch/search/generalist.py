@@ -7,18 +7,23 @@ trade-offs in one batched rollout, until its trust region collapses. The special
 the evaluated designs with the best return at each simplex corner. The generalist, the
 original robot and the specialists are then re-evaluated on fresh rollouts over a larger
 trade-off set, their fixed-design fronts.
+
+With design constraints (`--constraint`) the search is SCBO (`turbo.py`): a GP per constraint
+beside the hypervolume's, constrained Thompson sampling; the generalist and the specialists
+are the best feasible evaluated designs.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import ClassVar
 
 import numpy as np
 import torch
 
 from mocha_torch.runner.run import Run
+from mocha_torch.search.design_front import describe_constraints, search_constraints
 from mocha_torch.search.metrics import hypervolume
 from mocha_torch.search.objective import PolicyReturns
 from mocha_torch.search.pareto import tradeoffs_with_corners
@@ -59,13 +64,16 @@ class GeneralistConfig:
     """Episode length of the chosen designs' re-evaluated fronts."""
     seed: int = 0
     """TuRBO's seed."""
+    constraints: tuple[str, ...] = field(default=(), metadata={"option": "--constraint", "metavar": "EXPR"})
+    """Design constraint, e.g. 'bthigh + bshin <= 2.5' or 'mass < 30' (repeatable; docs/search.md lists the
+    quantities); the search becomes SCBO and the chosen designs satisfy them all."""
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch generalist` prints it."""
         rollouts = "1 rollout" if self.trials == 1 else f"{self.trials} rollouts"
-        return (f"TuRBO batches of {self.batch} designs after {self.n_init} Sobol designs, until the trust "
-                f"region collapses or {self.budget} designs; each design {self.tradeoffs} trade-offs x "
-                f"{rollouts} of {self.steps} steps")
+        return (f"{'SCBO' if self.constraints else 'TuRBO'} batches of {self.batch} designs after {self.n_init} "
+                f"Sobol designs, until the trust region collapses or {self.budget} designs; each design "
+                f"{self.tradeoffs} trade-offs x {rollouts} of {self.steps} steps") + describe_constraints(self.constraints)
 
 
 def generalist_tradeoffs(n: int, n_obj: int) -> np.ndarray:
@@ -106,6 +114,7 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
             option = f"--{name.replace('_', '-')}"
             raise ValueError(f"{option} must be at least the {n_obj} objectives of {robot.name} (the simplex corners "
                              f"are among them), got {getattr(cfg, name)}; use {option} {n_obj} or more")
+    constraints = search_constraints(robot, cfg.constraints, progress)  # before any rollout
     tradeoffs = generalist_tradeoffs(cfg.tradeoffs, n_obj)
     objective = PolicyReturns(run, cfg.batch * len(tradeoffs), cfg.trials, seed=2000 + cfg.seed, steps=cfg.steps)
     front = DesignFront(objective, tradeoffs)
@@ -114,12 +123,18 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
     def report(n_evals, best_y, state):
         progress(f"TuRBO {n_evals} designs: best hypervolume {best_y:.4g}, trust region {state.length:.3g}")
 
+    c = (lambda X: torch.from_numpy(constraints(X))) if len(constraints) else None
     best_x, best_y, history = turbo_maximize(front, robot.design_dim, cfg.budget, cfg.batch, cfg.seed,
-                                             TurboConfig(n_init=cfg.n_init), callback=report)
+                                             TurboConfig(n_init=cfg.n_init), callback=report, constraints=c)
     search_s = time.perf_counter() - start
     designs, returns = np.stack(front.designs), np.stack(front.returns)  # [n, D], [n, B, n_obj]
+    feasible = constraints.feasible(designs) if len(constraints) else np.ones(len(designs), dtype=bool)  # [n]
+    if not feasible.any():
+        raise ValueError(f"SCBO evaluated {len(designs)} designs and none satisfies {' and '.join(constraints.texts)}; "
+                         f"loosen the constraints or raise --budget")
     corners = [int(np.flatnonzero(np.isclose(tradeoffs[:, i], 1.0))[0]) for i in range(n_obj)]
-    specialists = {name: int(np.argmax(returns[:, corners[i], i])) for i, name in enumerate(robot.objective_names)}
+    corner_returns = np.where(feasible[:, None], returns[:, corners, range(n_obj)], -np.inf)  # [n, n_obj]
+    specialists = {name: int(np.argmax(corner_returns[:, i])) for i, name in enumerate(robot.objective_names)}
     chosen = {"generalist": best_x.double().numpy(), "original": robot.original_design()}
     chosen |= {f"{name} specialist": designs[i] for name, i in specialists.items()}
     # Every chosen design's front, re-evaluated on fresh rollouts over a larger trade-off set, in one rollout.
@@ -127,7 +142,10 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
     final = DesignFront(PolicyReturns(run, len(chosen) * len(front_tradeoffs), cfg.trials, seed=3000 + cfg.seed,
                                       steps=cfg.front_steps), front_tradeoffs)
     fronts = dict(zip(chosen, final.fronts(np.stack([np.asarray(d, dtype=np.float64) for d in chosen.values()]))))
-    return {"config": asdict(cfg), "search_s": search_s, "best_hypervolume_search": best_y,
+    return {"config": asdict(cfg), "constraints": constraints.texts,
+            "constraint_values": {label: constraints(np.asarray(d, dtype=np.float64))[0] for label, d in chosen.items()}
+            if len(constraints) else None,
+            "search_s": search_s, "best_hypervolume_search": best_y, "feasible_evaluated": int(feasible.sum()),
             "stopped": history.stopped, "final_length": history.length,
             "tradeoffs": tradeoffs, "front_tradeoffs": front_tradeoffs, "designs": designs, "returns": returns,
             "hypervolumes": history.Y.numpy(), "chosen": chosen, "fronts": fronts,

@@ -13,7 +13,10 @@ from envs import get_robot
 from envs.builder import design_mjcf
 from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
 from mocha_torch.runner.run import Run
-from mocha_torch.search.design_front import archive_front_rows, design_columns, front_rows, seed_metrics
+from mocha_torch.search.design_front import (
+    archive_front_rows, constraint_columns, design_columns, front_rows, seed_metrics,
+)
+from mocha_torch.search.constraints import mirrored_links
 from mocha_torch.search.pareto import archive_front
 from envs.parametric import design_to_scales
 
@@ -50,9 +53,7 @@ def leg_symmetry(link_names, designs: np.ndarray) -> dict | None:
     per segment X, the mean and largest |s_left - s_right| / ((s_left + s_right) / 2) of the
     link scales, and the share of designs whose segments all differ by under 10%. None for a
     robot without mirrored links (the cheetah)."""
-    names = list(link_names)
-    pairs = [(x.removeprefix("left_"), names.index(x), names.index("right_" + x.removeprefix("left_")))
-             for x in names if x.startswith("left_") and "right_" + x.removeprefix("left_") in names]
+    pairs = mirrored_links(link_names)
     if not pairs:
         return None
     scales = design_to_scales(np.unique(np.asarray(designs), axis=0))
@@ -73,13 +74,16 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
     _write_csv(out / "front.csv", rows)
     archive = best["archive"]
     _write_csv(out / "archive_front.csv", archive_front_rows(archive, robot))
+    constraints = result["constraints"]
     summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, **result["summary"],
-               "config": result["config"], "best_seed": best["seed"],
+               "config": result["config"], "constraints": constraints, "best_seed": best["seed"],
                "per_seed": [{"seed": s["seed"], "search_s": s["search_s"], "evaluations": s["evaluations"],
+                             "feasible_evaluations": s["feasible_evaluations"],
                              **seed_metrics(s)} for s in result["seeds"]],
                "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names, "front": rows}), indent=2))
+    (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names,
+                                                          "constraints": constraints, "front": rows}), indent=2))
     unique = np.unique(front["designs"], axis=0)
     for stale in (out / "designs").glob("design_*.xml"):  # from an earlier write with another best seed
         stale.unlink()
@@ -115,12 +119,16 @@ def write_generalist(run: Run, result: dict) -> Path:
     for label, d in result["chosen"].items():
         slug = label.replace(" ", "_")
         (out / f"{slug}.xml").write_text(design_mjcf(robot, d))
-        chosen.append({"label": label, "hypervolume": result["front_hypervolumes"][label], **design_columns(robot, d)})
+        g = (result["constraint_values"] or {}).get(label)
+        chosen.append({"label": label, "hypervolume": result["front_hypervolumes"][label], **design_columns(robot, d),
+                       **constraint_columns(g), **({} if g is None else {"feasible": bool(np.all(g <= 0.0))})})
     _write_csv(out / "designs.csv", chosen)
     summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, "search_s": result["search_s"],
-               "config": result["config"], "best_hypervolume_search": result["best_hypervolume_search"],
+               "config": result["config"], "constraints": result["constraints"],
+               "best_hypervolume_search": result["best_hypervolume_search"],
                "stopped": result["stopped"], "final_length": result["final_length"],
-               "evaluated": len(result["designs"]), "tradeoffs": result["tradeoffs"], "designs": chosen}
+               "evaluated": len(result["designs"]), "feasible_evaluated": result["feasible_evaluated"],
+               "tradeoffs": result["tradeoffs"], "designs": chosen}
     (out / "generalist.json").write_text(json.dumps(_jsonable(summary), indent=2))
     plot_fixed_design_fronts(result["fronts"], result["front_hypervolumes"], robot.objective_names, out / "fronts.png")
     _tensorboard(run, {"search/generalist_hypervolume": result["front_hypervolumes"]["generalist"]})
