@@ -22,7 +22,7 @@ SETS = (("front", "Design Pareto set (re-evaluated)", "front.csv"),
 """The point sets of RUN_DIR/pareto/ the page plots: key, label, file (each optional but the first)."""
 PICTURED = ("front",)
 """The sets whose designs get a picture (with the generalist's): an archive front may hold thousands."""
-PER_STEP_UNITS = {"run": "forward speed, m/s", "energy": "-weighted squared torques", "height": "10 (z + 0.2 m)"}
+PER_STEP_UNITS = {"run": "forward speed, m/s", "energy": "-3e-5 x squared joint torques, N^2 m^2", "height": "10 (z + 0.2 m)"}
 """What each objective's reward counts per control step, its unit where it has one (the alive terms
 of envs/ are added to each); a return sums it over the episode."""
 EVAL_TAGS = {"eval": "our evaluation front", "eval_mocha": "MOCHA's evaluation front"}
