@@ -561,7 +561,7 @@ def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path):
     assert f"resuming {run} at iteration {killed_at} ({killed_at * TINY_STEPS:,} env steps)" in resumed.stdout
     state = load_checkpoint(run / "checkpoint.pt")
     assert state["iteration"] == target and state["env_steps"] == target * TINY_STEPS
-    # The resumed session logged exactly the iterations after the checkpoint. The killed session's
+    # The resumed process logged exactly the iterations after the checkpoint. The killed process's
     # rows come first (each is appended at once), and may run past its last checkpoint.
     rows = [json.loads(line) for line in (run / "history.jsonl").read_text().splitlines()]
     assert [r["iteration"] for r in rows][-(target - killed_at):] == list(range(killed_at + 1, target + 1))
