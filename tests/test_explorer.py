@@ -158,6 +158,9 @@ def test_page_in_chromium_offline_linked_and_clickable(browser, page_file, run_d
     page.check("#show-archive")
     archive = list(csv.DictReader(open(run_dir / "pareto" / "archive_front.csv")))
     assert plotted(page, "front") == {"front": len(entries), "archive": len(archive)}
+    page.check("#show-random")  # and random search's, from random_front.csv
+    random = list(csv.DictReader(open(run_dir / "pareto" / "random_front.csv")))
+    assert plotted(page, "front") == {"front": len(entries), "archive": len(archive), "random": len(random)}
     # the generalist's designs and the training curves
     page.click("#generalist tr[data-gen='0']")
     assert "generalist" in page.inner_text("#detail h3")

@@ -18,7 +18,8 @@ from mocha_torch.search.design_front import design_columns
 from mocha_torch.search.metrics import non_dominated
 
 SETS = (("front", "Design Pareto set (re-evaluated)", "front.csv"),
-        ("archive", "archive front (returns as the search saw them)", "archive_front.csv"))
+        ("archive", "archive front (returns as the search saw them)", "archive_front.csv"),
+        ("random", "random search's archive front (the baseline at the same budget)", "random_front.csv"))
 """The point sets of RUN_DIR/pareto/ the page plots: key, label, file (each optional but the first)."""
 PICTURED = ("front",)
 """The sets whose designs get a picture (with the generalist's): an archive front may hold thousands."""
@@ -164,7 +165,8 @@ def explorer_data(run_dir: str | Path) -> dict:
     for key, label, name in SETS:
         if (pareto / name).is_file():
             rows = _read_csv(pareto / name)
-            sets[key] = {"label": f"{arch} + NSGA-III {label}", "file": f"pareto/{name}", "size": len(rows)}
+            method = "" if key == "random" else f"{arch} + NSGA-III "
+            sets[key] = {"label": f"{method}{label}", "file": f"pareto/{name}", "size": len(rows)}
             points += _points(rows, key, robot, designs, len(points))
     names = robot.objective_names
     return _finite({

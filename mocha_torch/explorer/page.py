@@ -40,6 +40,7 @@ BODY = """
 <div class="controls">
   <label><input type="checkbox" id="show-front"> Design Pareto set</label>
   <label><input type="checkbox" id="show-archive"> archive front (every evaluation's non-dominated points)</label>
+  <label><input type="checkbox" id="show-random"> random search (its archive front)</label>
   <label><input type="checkbox" id="show-dominated" checked> dominated entries (open markers)</label>
   <button id="clear">clear selection</button> <span id="selection-count" class="note"></span>
 </div>

@@ -5,10 +5,10 @@ SCRIPT = r"""
 "use strict";
 const D = JSON.parse(document.getElementById("explorer-data").textContent);
 const N = D.objectives.length;
-const COLORS = {front: "#1f77b4", archive: "#ff7f0e"};
+const COLORS = {front: "#1f77b4", archive: "#ff7f0e", random: "#7f7f7f"};
 const DIM = "#d3d3d3";
 const CONFIG = {displaylogo: false, responsive: true};
-const state = {visible: {front: true, archive: false}, dominated: true, selected: null, current: null,
+const state = {visible: {front: true, archive: false, random: false}, dominated: true, selected: null, current: null,
                onlySelected: false};
 const $ = (id) => document.getElementById(id);
 const fix = (x, k) => (x === null || x === undefined) ? "\u2013" : Number(x).toFixed(k);
@@ -67,9 +67,10 @@ function drawParcoords() {
                                        values: pts.map((p) => D.designs[p.design].scale[l])}))
     .concat(D.objectives.map((n, i) => ({label: "w~ " + n, range: [0, 1], values: pts.map((p) => p.w_tilde[i])})))
     .concat(D.objectives.map((n, i) => ({label: n + " return", values: pts.map((p) => p.returns[i])})));
-  const color = pts.map((p) => (sel && !sel.has(p.id)) ? 0 : (p.set === "front" ? 1 : 0.5));
-  Plotly.react("parcoords", [{type: "parcoords", dimensions: dims,
-    line: {color: color, cmin: 0, cmax: 1, colorscale: [[0, DIM], [0.5, COLORS.archive], [1, COLORS.front]]}}],
+  const level = {front: 1, archive: 0.5, random: 0.25};  // each set's colour on the scale below
+  const color = pts.map((p) => (sel && !sel.has(p.id)) ? 0 : level[p.set]);
+  Plotly.react("parcoords", [{type: "parcoords", dimensions: dims, line: {color: color, cmin: 0, cmax: 1,
+    colorscale: [[0, DIM], [0.25, COLORS.random], [0.5, COLORS.archive], [1, COLORS.front]]}}],
     {margin: {l: 60, r: 60, t: 40, b: 20}}, CONFIG);
 }
 
@@ -151,8 +152,6 @@ function summary() {
         (k === "nsga3" ? "NSGA-III" : k === "random" ? "random search" : k) + " " +
         Number(v.hypervolume).toPrecision(4)).join(", "));
     }
-    if (s.means.design_pareto_set && s.means.design_pareto_set.random)
-      parts.push("random search's points are not kept in the run's files: only its metrics");
   }
   parts.push("returns: sums over the episode of the per-step rewards, alive terms included");
   $("summary").textContent = parts.join(" \u00b7 ");
@@ -188,7 +187,7 @@ function generalist() {
 }
 
 function wire() {
-  const toggles = {"show-front": "front", "show-archive": "archive"};
+  const toggles = {"show-front": "front", "show-archive": "archive", "show-random": "random"};
   for (const [box, set] of Object.entries(toggles)) {
     $(box).disabled = !D.sets[set];
     $(box).checked = !!state.visible[set] && !!D.sets[set];

@@ -74,6 +74,7 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
     _write_csv(out / "front.csv", rows)
     archive = best["archive"]
     _write_csv(out / "archive_front.csv", archive_front_rows(archive, robot))
+    _write_csv(out / "random_front.csv", archive_front_rows(best["random_archive"], robot))  # the baseline's, alike
     constraints = result["constraints"]
     summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, **result["summary"],
                "config": result["config"], "constraints": constraints, "best_seed": best["seed"],
