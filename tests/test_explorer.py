@@ -187,3 +187,21 @@ def test_serve_rebuilds_the_page_on_each_request(run_dir, tmp_path):
     finally:
         server.shutdown()
         server.server_close()
+
+
+def test_a_constrained_search_shows_each_constraints_value(browser, run_dir, tmp_path):
+    """A point's panel lists every --constraint of the search with its value g (g <= 0: it holds)."""
+    from test_search_end_to_end import CONSTRAINTS, _constraint_texts
+
+    run = tmp_path / "run"
+    shutil.copytree(run_dir, run)
+    main(["pareto", str(run), *PARETO_TINY, *_constraint_texts(CONSTRAINTS)])
+    main(["explore", str(run), "--no-pictures", "-o", str(tmp_path / "page.html")])
+    page = open_page(browser, (tmp_path / "page.html").as_uri())
+    page.click("#table-body tr[data-id='0']")
+    rows = page.eval_on_selector_all("#constraints tr", "rows => rows.slice(1).map(r => r.cells[0].textContent)")
+    values = page.eval_on_selector_all("#constraints td.constraint", "cells => cells.map(c => c.textContent)")
+    entry = front_entries(run)[0]
+    assert rows == CONSTRAINTS
+    assert values == [f"{entry[f'constraint_{i}']:.4f} \u2713" for i in range(len(CONSTRAINTS))]
+    assert not page.errors

@@ -107,8 +107,10 @@ def _points(rows: list[dict], set_key: str, robot: ParametricRobot, designs: Des
     for i, r in enumerate(rows):
         w_star = [r[f"w_star_{n}"] for n in names] if f"w_star_{names[0]}" in r else None
         sem = [r[f"sem_{n}"] for n in names] if f"sem_{names[0]}" in r else None
+        constraints = [r[k] for k in sorted((k for k in r if k.startswith("constraint_")), key=lambda k: int(k[11:]))]
         points.append({"id": start + i, "set": set_key, "index": i, "w_star": w_star,
                        "w_tilde": [r[f"w_tilde_{n}"] for n in names], "returns": list(returns[i]), "sem": sem,
+                       "constraints": constraints,
                        "dominated": bool(dominated[i]),
                        "design": designs.add([r[f"d_{n}"] for n in robot.design_names], set_key in PICTURED)})
     return points
@@ -122,7 +124,8 @@ def _search_summary(pareto: Path) -> dict | None:
     mean = {front: {m: {k: s[front][m][k]["mean"] for k in ("hypervolume", "size")} for m in s[front]
                     if isinstance(s[front][m], dict) and "hypervolume" in s[front][m]}
             for front in ("archive_front", "design_pareto_set") if front in s}
-    return {"means": mean, "config": s.get("config", {}), "best_seed": s.get("best_seed")}
+    return {"means": mean, "config": s.get("config", {}), "best_seed": s.get("best_seed"),
+            "constraints": s.get("constraints", [])}
 
 
 def _generalist(run_dir: Path, robot: ParametricRobot, designs: Designs) -> dict | None:

@@ -115,6 +115,15 @@ function designTable(design) {
     "'>download the MJCF of this design</a></p>";
 }
 
+function constraintTable(p) {
+  // each --constraint of the search, its value g (g <= 0: satisfied), as pareto recorded it
+  const texts = (D.summary && D.summary.constraints) || [];
+  if (!p.constraints.length) return "";
+  return "<table class='kv' id='constraints'><tr><th>constraint</th><th>g (\u2264 0 holds)</th></tr>" +
+    p.constraints.map((g, i) => "<tr><td>" + esc(texts[i] || "constraint " + i) + "</td><td class='constraint'>" +
+      fix(g, 4) + (g <= 0 ? " \u2713" : " \u2717") + "</td></tr>").join("") + "</table>";
+}
+
 function showDetail(id) {
   const p = D.points[id];
   state.current = id;
@@ -128,7 +137,7 @@ function showDetail(id) {
     "<table class='kv'><tr><th>objective</th><th>return</th><th>\u00b1 s.e.</th></tr>" +
     D.objectives.map((n, i) => "<tr><td>" + esc(n) + "</td><td class='return'>" + fix(p.returns[i], 2) +
       "</td><td>" + (p.sem ? fix(p.sem[i], 2) : "\u2013") + "</td></tr>").join("") + "</table>" +
-    (sem ? "<p class='note'>" + esc(sem) + "</p>" : "") + designTable(p.design);
+    (sem ? "<p class='note'>" + esc(sem) + "</p>" : "") + constraintTable(p) + designTable(p.design);
   quietly(drawScatters);
   drawTable();
 }
