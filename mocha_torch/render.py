@@ -124,9 +124,13 @@ def set_entries(path: str | Path) -> list[dict]:
 
 
 def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
-    """The robot whose design columns (`d_<link>`) the entries carry."""
+    """The robot the set names (`robot`: a built-in name or a robot file's `path.py:NAME`), else the
+    built-in robot whose design columns (`d_<link>`) the entries carry."""
     from envs import ROBOTS
 
+    named = json.loads(Path(path).read_text()).get("robot")
+    if named is not None:
+        return get_robot(named)
     for name in ROBOTS:
         robot = get_robot(name)
         if all(f"d_{link}" in entries[0] for link in robot.design_names):

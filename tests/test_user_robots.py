@@ -186,3 +186,14 @@ def test_a_run_of_a_robot_file_records_it_and_is_found_again(tmp_path, monkeypat
     builtin = compile_design(get_robot("hopper"), np.array([0.2, 0.5, 0.9]))
     np.testing.assert_array_equal(exported.body_pos, builtin.body_pos)
     np.testing.assert_array_equal(exported.geom_size, builtin.geom_size)
+    # the searches, a saved set's rollout and the explorer find the file's robot by the run's spec
+    from test_search_end_to_end import PARETO_TINY
+
+    main(["pareto", str(run), *PARETO_TINY, "--constraint", "thigh + leg <= 3"])
+    front = run / "pareto" / "front.json"
+    assert json.loads(front.read_text())["robot"] == f"{path}:HOPPER"
+    trajectory = tmp_path / "front0.npz"
+    main(["render", str(run), "--from-set", str(front), "--index", "0", "--steps", "5", "--no-video",
+          "--save-trajectory", str(trajectory)])
+    main(["explore", str(run), "--no-pictures", "-o", str(tmp_path / "page.html")])
+    assert trajectory.is_file() and (tmp_path / "page.html").stat().st_size > 1e5

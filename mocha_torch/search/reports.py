@@ -83,7 +83,7 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
                              **seed_metrics(s)} for s in result["seeds"]],
                "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
     (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    (out / "front.json").write_text(json.dumps(_jsonable({"objectives": robot.objective_names,
+    (out / "front.json").write_text(json.dumps(_jsonable({"robot": robot.name, "objectives": robot.objective_names,
                                                           "constraints": constraints, "front": rows}), indent=2))
     unique = np.unique(front["designs"], axis=0)
     for stale in (out / "designs").glob("design_*.xml"):  # from an earlier write with another best seed
