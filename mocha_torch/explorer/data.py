@@ -13,7 +13,7 @@ import numpy as np
 from envs import get_robot
 from envs.builder import design_mjcf
 from envs.parametric import ParametricRobot
-from mocha_torch.plots import read_jsonl
+from mocha_torch.plots import EVAL_KINDS, read_jsonl
 from mocha_torch.search.design_front import design_columns
 from mocha_torch.search.metrics import non_dominated
 
@@ -26,7 +26,6 @@ PICTURED = ("front",)
 PER_STEP_UNITS = {"run": "forward speed, m/s", "energy": "-3e-5 x squared joint torques, N^2 m^2", "height": "10 (z + 0.2 m)"}
 """What each objective's reward counts per control step, its unit where it has one (the alive terms
 of envs/ are added to each); a return sums it over the episode."""
-EVAL_TAGS = {"eval": "our evaluation front", "eval_mocha": "MOCHA's evaluation front"}
 
 
 class NoSearchError(ValueError):
@@ -148,7 +147,7 @@ def _history(run_dir: Path) -> dict | None:
     train = [r for r in rows if "charts/env_steps_per_s" in r]
     rewards = sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})
     evals = {}
-    for kind, label in EVAL_TAGS.items():
+    for kind, (label, _) in EVAL_KINDS.items():
         kept = [r for r in rows if f"{kind}/hypervolume" in r]
         evals[kind] = {"label": label, "env_steps": [r["env_steps"] for r in kept],
                        "hypervolume": [r[f"{kind}/hypervolume"] for r in kept]}
