@@ -133,20 +133,11 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
 def _changed_options(overrides: dict, config: dict) -> list[str]:
     """The options of `overrides` (beyond `RESUME_OPTIONS`) whose value differs from the run's
     `config`, each as `--name V (the run has W)`; an option given with the run's own value is no change."""
-    from mocha_torch.runner.config import _coerce, flatten
+    from mocha_torch.runner.config import changed_fields
 
-    saved = flatten(config)
-    changed = []
-    for name, value in overrides.items():
-        if name in RESUME_OPTIONS or name == "robot" or name not in saved:
-            continue
-        try:
-            same = _coerce(value, saved[name], name) == _coerce(saved[name], saved[name], name)
-        except ValueError:
-            same = False
-        if not same:
-            changed.append(f"--{name.replace('_', '-')} {value} (the run has {saved[name]})")
-    return changed
+    kept = {k: v for k, v in overrides.items() if k not in (*RESUME_OPTIONS, "robot")}
+    return [f"--{name.replace('_', '-')} {given} (the run has {saved})"
+            for name, (given, saved) in changed_fields(kept, config).items()]
 
 
 def cmd_export_design(args: argparse.Namespace) -> None:

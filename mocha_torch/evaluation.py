@@ -11,7 +11,10 @@ from dataclasses import dataclass
 import torch
 
 from mocha_torch.algorithm.normalization import RunningMeanStd
-from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs, sample_designs, sample_tradeoffs
+from envs.parametric import ORIGINAL_DESIGN_VALUE
+from mocha_torch.algorithm.sampling import (
+    check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs,
+)
 from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.networks import Actor, distributions
 
@@ -58,18 +61,20 @@ class PolicyEvaluator:
 
 @dataclass(frozen=True)
 class EvalGrid:
-    """A fixed set of (trade-off, design) cells, each rolled out `trials` times for `steps` steps."""
+    """A fixed set of (trade-off, design) cells, each rolled out `trials` times for `steps` steps
+    (`None`: the robot's episode)."""
 
     tradeoffs: torch.Tensor  # [P, n_obj]
     designs: torch.Tensor  # [P, design_dim]
     trials: int
-    steps: int
+    steps: int | None
 
 
-def _cross(tradeoffs: torch.Tensor, designs: torch.Tensor, trials: int, steps: int) -> EvalGrid:
-    """Every design with every trade-off: cell `p = i * K + k` is design `i`, trade-off `k`."""
-    return EvalGrid(tradeoffs.repeat(designs.shape[0], 1), designs.repeat_interleave(tradeoffs.shape[0], dim=0),
-                    trials, steps)
+def _cross(tradeoffs: torch.Tensor, designs: torch.Tensor, trials: int, steps: int | None) -> EvalGrid:
+    """Every design with every trade-off, laid out as the training's contexts (`context_grid`)."""
+    contexts = context_grid(designs, tradeoffs)
+    n_obj = tradeoffs.shape[1]
+    return EvalGrid(contexts[:, :n_obj], contexts[:, n_obj:], trials, steps)
 
 
 def quick_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
@@ -78,7 +83,7 @@ def quick_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
     from mocha_torch.search.pareto import simplex_grid
 
     tradeoffs = torch.as_tensor(simplex_grid(n_obj, cfg.eval_partitions), dtype=torch.float32, device=device)
-    original = torch.full((1, design_dim), 1 / 3, device=device)
+    original = torch.full((1, design_dim), ORIGINAL_DESIGN_VALUE, device=device)
     others = sample_designs(cfg.eval_designs - 1, design_dim, seed=12345, device=device) if cfg.eval_designs > 1 else original[:0]
     return _cross(tradeoffs, torch.cat([original, others]), trials=1, steps=cfg.eval_steps)
 
@@ -89,11 +94,11 @@ MOCHA_EVAL_SEED = 1000
 
 def mocha_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
     """MOCHA's: `mocha_eval_designs` Sobol designs x `mocha_eval_tradeoffs` trade-offs drawn as the
-    training trade-offs are (corners last), `mocha_eval_trials` rollouts of 500 steps each."""
+    training trade-offs are (corners last), `mocha_eval_trials` rollouts of a whole episode each."""
     designs = sample_designs(cfg.mocha_eval_designs, design_dim, seed=MOCHA_EVAL_SEED, device=device)
     generator = torch.Generator(device=device).manual_seed(MOCHA_EVAL_SEED)
     tradeoffs = sample_tradeoffs(cfg.mocha_eval_tradeoffs, n_obj, generator)
-    return _cross(tradeoffs, designs, trials=cfg.mocha_eval_trials, steps=500)
+    return _cross(tradeoffs, designs, trials=cfg.mocha_eval_trials, steps=None)
 
 
 class FrontEvaluation:

@@ -139,7 +139,7 @@ def plot_history(history_path: Path, path: Path) -> Path:
     for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")}):
         axes[0].plot(steps, [r[key] for r in train], label=key.removeprefix("charts/reward_per_step_"))
     axes[0].set_title("reward per step (shared terms included)"), axes[0].legend()
-    for kind, label in (("eval", "ours"), ("eval_mocha", "MOCHA's")):
+    for kind, (label, _) in EVAL_KINDS.items():
         evals = [r for r in rows if f"{kind}/hypervolume" in r]
         if evals:
             e_steps = [r["env_steps"] for r in evals]
