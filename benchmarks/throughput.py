@@ -4,11 +4,12 @@
   (b) env: rewards, observations, automatic resets on top of (a)
   (c) rollout: the training loop's collection with the MDH acting (normaliser, sampling, storage)
   (d) training: collection plus the MO-PPO update, for the MDH and for the MDMLP
+  seeds: S runs of (d) trained side by side in one process (`train --seeds`): aggregate env steps/s
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
                                   [--stages env,train] [--preset paper|paper-fast|cpu] [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
-                                  [--archs mdh,mlp]
+                                  [--archs mdh,mlp] [--stages seeds --seeds 1 2 4 8]
 
 Training stages use the preset's configuration (MOCHA's recipe for paper) with the
 number of trials per context C chosen to give the world count: worlds = M * K * C.
@@ -167,6 +168,44 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
     return row
 
 
+def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, preset: str, variant: str,
+                  arch: str, counts: list[int]) -> dict:
+    """Full iterations of S runs trained side by side in this process (`train --seeds`), each of
+    `worlds` worlds, for each S of `counts` (1 first): aggregate env steps/s, its ratio to S = 1,
+    and peak memory."""
+    import tempfile
+
+    from mocha_torch.runner.seeds import side_by_side, start_seeds
+    from mocha_torch.runner.trainer import train_iterations
+
+    probe = resolve(robot, preset, {}, {"device": str(device)}, device.type == "cuda")
+    trials = max(1, worlds // (probe.designs * probe.tradeoffs))
+    cfg = resolve(robot, preset, {}, {"device": str(device), "arch": arch, "trials": trials, "progress": False,
+                                      "eval_every": 0, "mocha_eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
+    row, tag = {}, f"{arch}{suffix(variant)}"
+    for count in sorted({1, *counts}):
+        if device.type == "cuda":
+            torch.cuda.reset_peak_memory_stats(device)
+        with tempfile.TemporaryDirectory() as run_dir:
+            trainers = start_seeds(cfg, range(count), run_dir)
+            side_by_side(trainers)
+            for _ in range(2):
+                train_iterations(trainers)  # warm-up: first epoch, kernel loads, graph captures
+            times = []
+            for _ in range(repeats):
+                out = train_iterations(trainers)[0]
+                times.append(out["collect_s"] + out["learn_s"])
+            rate = count * cfg.steps_per_iteration / statistics.median(times)
+            row[f"seeds{count}_{tag}_steps_per_s"] = rate
+            row[f"seeds{count}_{tag}_ratio"] = rate / row[f"seeds1_{tag}_steps_per_s"]
+            row[f"seeds{count}_{tag}_memory_gib"] = memory_gib(device)
+            print(f"{robot} {count} seed(s) x {cfg.num_worlds} worlds {arch} {variant}: {rate:.3e} env steps/s in "
+                  f"all, {row[f'seeds{count}_{tag}_ratio']:.2f}x one seed, memory {memory_gib(device):.1f} GiB",
+                  flush=True)
+            del trainers
+    return row
+
+
 def describe(device: torch.device) -> dict:
     """The versions, the device, and its name as `card` (GPU) or `cpu`."""
     return {**versions(), "device": str(device), "card" if device.type == "cuda" else "cpu": device_name(device)}
@@ -182,12 +221,16 @@ def main() -> None:
     parser.add_argument("--designs", type=int, default=64, help="distinct designs across the worlds")
     parser.add_argument("--nconmax", type=int, help="contacts per world (default: the worst case)")
     parser.add_argument("--njmax", type=int, help="constraint rows per world (default: the worst case)")
-    parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d)")
+    parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d), "
+                        "seeds (several runs side by side)")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
                         f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
     parser.add_argument("--archs", default="mdh,mlp", help="comma-separated architectures of the training "
                         "stages: mdh, mlp (the MDMLP's iterations take seconds each)")
+    parser.add_argument("--seeds", type=int, nargs="+", metavar="S",
+                        help="stage seeds: S runs trained side by side in one process (train --seeds), for each "
+                             "S given, with each variant and arch; e.g. --stages seeds --seeds 1 2 4 8")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args()
     device = torch.device(args.device)
@@ -218,6 +261,10 @@ def main() -> None:
             if "train" in stages:
                 for variant in variants:
                     row |= measure_training(r, n, device, args.repeats, preset, variant, archs)
+            if "seeds" in stages:
+                for variant in variants:
+                    for arch in archs:
+                        row |= measure_seeds(r, n, device, args.repeats, preset, variant, arch, args.seeds or [1, 2, 4, 8])
             rows.append(row)
     result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "rows": rows}
     if args.json:

@@ -84,35 +84,36 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
 
     from envs.loader import run_label
     from mocha_torch.runner.config import load_config_file, resolve
-    from mocha_torch.runner.trainer import Trainer
+    from mocha_torch.runner.seeds import check_seeds, resume_seeds, seed_runs, start_seeds, train_seeds
+    from mocha_torch.runner.trainer import CHECKPOINT, Trainer
 
+    if args.seeds is not None:
+        if dist.enabled:
+            raise SystemExit("error: --seeds trains its runs in one process; under torchrun train one seed per "
+                             "command (--seed N), or leave out torchrun")
+        if "seed" in overrides:
+            raise SystemExit("error: give either --seed N (one run) or --seeds N1 N2 ... (several runs), not both")
+        try:
+            check_seeds(args.seeds)
+        except ValueError as e:
+            raise SystemExit(f"error: {e}") from None
     if args.resume:
-        from mocha_torch.runner.checkpoint import load_checkpoint
-        from mocha_torch.runner.trainer import CHECKPOINT
-
-        ignored = [f"--{k.replace('_', '-')}" for k in ("config", "preset", "run_dir") if getattr(args, k)]
+        ignored = [f"--{k.replace('_', '-')}" for k in ("config", "preset", "run_dir", "seeds") if getattr(args, k)]
         if ignored:
             raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
                              f"cannot be given with it (start a new run with --run-dir instead)")
-        # Checked before anything is built: a refused checkpoint or another robot's run costs nothing.
-        config = load_checkpoint(Path(args.resume) / CHECKPOINT)["config"]
-        changed = _changed_options(overrides, config)
-        if changed:
-            raise SystemExit(f"error: --resume continues {args.resume} with its own config; only "
-                             f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {'; '.join(changed)} "
-                             f"(leave them out, give the run's own values, or start a new run with --run-dir)")
-        if config["robot"] != args.robot:
-            raise SystemExit(f"error: {args.resume} is a {config['robot']} run, not {args.robot}; "
-                             f"resume it with mocha-torch train {config['robot']} --resume {args.resume}")
-        if config["device"].startswith("cuda") and not torch.cuda.is_available():
-            raise SystemExit(f"error: {args.resume} was trained on {config['device']} and torch sees no GPU here; "
-                             f"resume it on a machine with a GPU (its random-generator states are CUDA ones)")
+        runs = [] if (Path(args.resume) / CHECKPOINT).exists() else seed_runs(args.resume)
+        for run in runs or [Path(args.resume)]:
+            _check_resumable(run, args, overrides)
         if dist.is_main:  # rank 0 alone writes the run directory
-            _check_writable(Path(args.resume), "--resume")
-        trainer = Trainer.resume(args.resume, overrides={k: v for k, v in overrides.items() if k in RESUME_OPTIONS},
-                                 dist=dist)
+            for run in runs or [Path(args.resume)]:
+                _check_writable(run, "--resume")
+        kept = {k: v for k, v in overrides.items() if k in RESUME_OPTIONS}
+        several = bool(runs)
+        trainers = resume_seeds(args.resume, kept) if several else [Trainer.resume(args.resume, kept, dist=dist)]
         if dist.is_main:
-            print(f"resuming {args.resume} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
+            for trainer in trainers:
+                print(f"resuming {trainer.run_dir} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
     else:
         file_overrides = load_config_file(args.config) if args.config else {}
         cfg = resolve(args.robot, args.preset, file_overrides, overrides, torch.cuda.is_available())
@@ -120,14 +121,41 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         from_preset = "device" not in {**file_overrides, **overrides}
         _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if from_preset
                       else "use --device cpu")
-        run_dir = Path(args.run_dir or f"runs/{run_label(cfg.robot)}-{cfg.arch}-seed{cfg.seed}")
-        if (run_dir / "checkpoint.pt").exists():
+        seeds = f"seeds{'-'.join(map(str, args.seeds))}" if args.seeds else f"seed{cfg.seed}"
+        run_dir = Path(args.run_dir or f"runs/{run_label(cfg.robot)}-{cfg.arch}-{seeds}")
+        if (run_dir / CHECKPOINT).exists() or seed_runs(run_dir):
             raise SystemExit(f"error: {run_dir} already holds a run; continue it with --resume {run_dir} "
                              f"or choose another --run-dir")
         if dist.is_main:
             _check_writable(run_dir, "--run-dir")
-        trainer = Trainer(cfg, run_dir, dist=dist)
-    trainer.run()
+        several = args.seeds is not None
+        trainers = start_seeds(cfg, args.seeds, run_dir) if several else [Trainer(cfg, run_dir, dist=dist)]
+    if several:
+        train_seeds(trainers)
+    else:
+        trainers[0].run()
+
+
+def _check_resumable(run: Path, args: argparse.Namespace, overrides: dict) -> None:
+    """Refuse, before anything is built, a checkpoint that cannot be read, another robot's run,
+    a changed option or a GPU run on a machine without one."""
+    import torch
+
+    from mocha_torch.runner.checkpoint import load_checkpoint
+    from mocha_torch.runner.trainer import CHECKPOINT
+
+    config = load_checkpoint(run / CHECKPOINT)["config"]
+    changed = _changed_options(overrides, config)
+    if changed:
+        raise SystemExit(f"error: --resume continues {run} with its own config; only "
+                         f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {'; '.join(changed)} "
+                         f"(leave them out, give the run's own values, or start a new run with --run-dir)")
+    if config["robot"] != args.robot:
+        raise SystemExit(f"error: {run} is a {config['robot']} run, not {args.robot}; "
+                         f"resume it with mocha-torch train {config['robot']} --resume {args.resume}")
+    if config["device"].startswith("cuda") and not torch.cuda.is_available():
+        raise SystemExit(f"error: {run} was trained on {config['device']} and torch sees no GPU here; "
+                         f"resume it on a machine with a GPU (its random-generator states are CUDA ones)")
 
 
 def _changed_options(overrides: dict, config: dict) -> list[str]:
@@ -393,8 +421,12 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--config", help="JSON file of config fields (nested groups or dotted keys)")
     train.add_argument("--run-dir", help="where checkpoints, config.json and TensorBoard logs go "
                                          "(default runs/ROBOT-ARCH-seedSEED)")
-    train.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its checkpoint "
-                                                          "(--steps may raise its budget)")
+    train.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its checkpoint, or "
+                                                          "every seed run of a --seeds RUN_DIR (--steps may raise "
+                                                          "the budget)")
+    train.add_argument("--seeds", type=int, nargs="+", metavar="N",
+                       help="train one run per seed side by side in this process, into RUN_DIR/seedN "
+                            "(default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
     _add_config_options(train)
 
     from mocha_torch.search.design_front import ParetoConfig

@@ -312,18 +312,18 @@ def test_same_rank_count_resumes_exactly(ranks_out):
 def _signal_rank(dist: Distributed, out: Path) -> None:
     cfg = toy_config(steps=2560 * 20)
     trainer = Trainer(cfg, out / "run", env=rank_env(cfg, dist), dist=dist)
-    iterate = trainer.train_iteration
+    learn = trainer.learn
 
-    def train_iteration():
-        result = iterate()
-        if dist.rank == 1 and trainer.iteration == 2:  # SIGTERM reaches rank 1 only, twice (SLURM + torchrun)
-            os.kill(os.getpid(), signal.SIGTERM)
+    def learn_then_signal():
+        result = learn()
+        if dist.rank == 1 and trainer.iteration == 1:  # SIGTERM reaches rank 1 only, twice (SLURM + torchrun)
+            os.kill(os.getpid(), signal.SIGTERM)  # in the second iteration, after its update
             os.kill(os.getpid(), signal.SIGTERM)
         return result
 
-    trainer.train_iteration = train_iteration
+    trainer.learn = learn_then_signal
     trainer.run()
-    torch.save({"iteration": trainer.iteration, "stopped": trainer._stop}, out / f"rank{dist.rank}.pt")
+    torch.save({"iteration": trainer.iteration, "stopped": trainer.stop.requested}, out / f"rank{dist.rank}.pt")
 
 
 def test_a_signal_on_one_rank_stops_every_rank_after_the_same_iteration(ranks_out):

@@ -590,16 +590,16 @@ def test_sigterm_still_checkpoints_after_a_library_replaced_the_handler(tmp_path
     stolen = []
     previous = signal.getsignal(signal.SIGTERM)
     trainer = Trainer(tiny_config(steps=1000 * TINY_STEPS, checkpoint_every=1000), tmp_path / "run")
-    plain_iteration = trainer.train_iteration
+    plain_learn = trainer.learn
 
-    def train_iteration():
+    def learn():  # once per iteration, before `trainer.iteration` counts it
         if trainer.iteration == 1:
             signal.signal(signal.SIGTERM, lambda *_: stolen.append(True))  # the library's import
         if trainer.iteration == 2:
             os.kill(os.getpid(), signal.SIGTERM)
-        return plain_iteration()
+        return plain_learn()
 
-    monkeypatch.setattr(trainer, "train_iteration", train_iteration)
+    monkeypatch.setattr(trainer, "learn", learn)
     try:
         trainer.run()
     finally:

@@ -36,6 +36,7 @@ class TrainLogger:
         self._t_last = None
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
         self.history: list[dict[str, Any]] = []
+        self.progress = cfg.progress  # a progress bar (off for all but one of runs trained side by side)
 
     def start(self, trainer) -> None:
         if not self.enabled:
@@ -58,7 +59,7 @@ class TrainLogger:
         print(f"{self.cfg.arch} on {self.cfg.robot}: {self.cfg.num_worlds} worlds "
               f"(M={self.cfg.designs} designs x K={self.cfg.tradeoffs} trade-offs x C={self.cfg.trials} trials{split}), "
               f"actor {counts['actor']:,} / critic {counts['critic']:,} parameters, device {self.cfg.device}", flush=True)
-        if self.cfg.progress:
+        if self.progress:
             from tqdm import tqdm
 
             self.bar = tqdm(total=self.cfg.iterations * self.cfg.steps_per_iteration, initial=trainer.env_steps,

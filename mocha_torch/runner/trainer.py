@@ -5,11 +5,10 @@ several (`runner/distributed.py`, docs/distributed.md)."""
 from __future__ import annotations
 
 import json
-import signal
 import time
-from contextlib import contextmanager
+from contextlib import nullcontext
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import torch
 
@@ -22,11 +21,9 @@ from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
 from mocha_torch.runner.rollout import GraphedRollout, RolloutNoise, RolloutTally
+from mocha_torch.runner.stopping import StopRequest
 
 CHECKPOINT = "checkpoint.pt"
-SIGNAL_REPEAT_S = 10.0
-"""Under several ranks, a signal this soon after the stop began is the same request delivered
-twice (SLURM signals every process of a step, and torchrun forwards the signal it got too)."""
 
 
 def epoch_grid(cfg: TrainConfig, n_obj: int, design_dim: int, epoch: int, device) -> tuple[torch.Tensor, torch.Tensor]:
@@ -45,9 +42,13 @@ class Trainer:
     Under `torchrun` (or any initialised process group; `dist` defaults to it) this process is
     one of R ranks: it simulates designs `r*M/R ... (r+1)*M/R - 1` of each epoch's grid, so
     `env` (if given) must have `M*K*C/R` worlds. Sizes in `cfg` stay global.
+
+    `stop` may be shared by runs trained side by side (`runner/seeds.py`), and `stream` (a CUDA
+    stream, set before the first iteration) runs this run's work beside theirs.
     """
 
-    def __init__(self, cfg: TrainConfig, run_dir: str | Path, env=None, dist: Distributed | None = None):
+    def __init__(self, cfg: TrainConfig, run_dir: str | Path, env=None, dist: Distributed | None = None,
+                 stop: StopRequest | None = None):
         self.cfg, self.run_dir = cfg, Path(run_dir)
         self.dist = dist = dist or current()
         check_split(cfg.designs, cfg.tradeoffs, cfg.ppo.minibatches, dist.world_size)
@@ -97,8 +98,8 @@ class Trainer:
         self.obs: torch.Tensor | None = None
         self.logger = TrainLogger(self.run_dir, cfg, enabled=dist.is_main)
         self.evaluations: dict = {}  # kind -> FrontEvaluation, made at the first evaluation
-        self._stop = False
-        self._stop_since = 0.0  # time.monotonic() when stopping began
+        self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
+        self.stream: torch.cuda.Stream | None = None
 
     @property
     def param_counts(self) -> dict[str, int]:
@@ -113,20 +114,39 @@ class Trainer:
         self.episode_return.zero_()
 
     # --- one iteration ---------------------------------------------------------------------
-    @torch.no_grad()
+    def on_stream(self):
+        """Run this run's work on its own CUDA stream, if it has one, after the work already queued
+        on the current stream (a checkpoint, an evaluation)."""
+        if self.stream is None:
+            return nullcontext()
+        self.stream.wait_stream(torch.cuda.current_stream(self.device))
+        return torch.cuda.stream(self.stream)
+
     def collect(self) -> dict[str, torch.Tensor]:
         """One rollout of `unroll` steps in every world; returns episode statistics (tensors)
         over the worlds of every rank."""
-        cfg, env, st, ppo = self.cfg, self.env, self.storage, self.ppo
+        self.launch_rollout()
+        return self.finish_rollout()
+
+    @torch.no_grad()
+    def launch_rollout(self) -> None:
+        """The rollout's control steps, with no host sync: on a GPU they are queued, not waited for."""
+        if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:
+            self._start_epoch(self.iteration // self.cfg.epoch_iterations)
+        env, ppo = self.env, self.ppo
         ppo.begin_rollout(self.contexts)
         self.noise.draw(ppo, env)
-        self.w_world.copy_(world_contexts(self.contexts[:, : self.n_obj], cfg.trials))
+        self.w_world.copy_(world_contexts(self.contexts[:, : self.n_obj], self.cfg.trials))
         self.tally.zero_()
         if self.graphed_rollout is None:
-            obs = self._rollout_steps(self.obs)
+            self.obs = self._rollout_steps(self.obs)
         else:
-            obs = self.graphed_rollout(self.obs, ppo.rollout_params())
-        self.obs = obs
+            self.obs = self.graphed_rollout(self.obs, ppo.rollout_params())
+
+    @torch.no_grad()
+    def finish_rollout(self) -> dict[str, torch.Tensor]:
+        """The launched rollout's bootstrap values, normaliser update and episode statistics."""
+        cfg, env, st, ppo, obs = self.cfg, self.env, self.storage, self.ppo, self.obs
         # V(s_{t+1}): the next step's value, the bootstrap at the end, the final obs where truncated.
         st.next_values[:-1] = st.values[1:]
         st.next_values[-1] = ppo.value(self.normalizer.normalize(obs))
@@ -181,79 +201,44 @@ class Trainer:
         tally.diverged += info["diverged"].sum()
         self.episode_return *= 1.0 - done[:, None]
 
+    def learn(self) -> dict[str, torch.Tensor]:
+        """The MO-PPO update on the last rollout; its metrics averaged over ranks, for logging."""
+        return self.dist.mean(self.ppo.update(self.storage, self.contexts))
+
     def train_iteration(self) -> dict[str, Any]:
-        if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:
-            self._start_epoch(self.iteration // self.cfg.epoch_iterations)
-        t0 = time.perf_counter()
-        stats = self.collect()
-        _sync(self.device)
-        t1 = time.perf_counter()
-        metrics = self.dist.mean(self.ppo.update(self.storage, self.contexts))  # averaged over ranks, for logging
-        _sync(self.device)
-        t2 = time.perf_counter()
-        self.iteration += 1
-        self.env_steps += self.cfg.steps_per_iteration
-        return {**stats, **metrics, "collect_s": t1 - t0, "learn_s": t2 - t1}
+        return train_iterations([self])[0]
 
     # --- the loop --------------------------------------------------------------------------
     def run(self) -> None:
         """Train until `cfg.steps`; checkpoints every `checkpoint_every` iterations, at the end,
         and on SIGINT/SIGTERM (then returns). Under several ranks, every rank must call it."""
-        cfg = self.cfg
-        self.logger.start(self)
-        with self._signals() as install_handlers:
-            while self.iteration < cfg.iterations and not self._stop_agreed():
-                out = self.train_iteration()
-                self.logger.iteration(self, out)
-                for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
-                    if every and self.iteration % every == 0 and self.dist.is_main:
-                        self.logger.evaluation(self, self.evaluate_front(kind), kind)
-                if self.iteration % cfg.checkpoint_every == 0:
-                    self.save()
-                if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
-                    self.save(self.run_dir / f"checkpoint_{self.iteration:06d}.pt")
-                install_handlers()  # again: a library this iteration imported may have replaced them
-            # Still under the handlers: a signal now (a job's time limit) lets the last
-            # checkpoint and the curves finish instead of killing the process mid-save.
-            interrupted = self._stop
-            self.save()
-            self.logger.close(interrupted=interrupted)
+        run_side_by_side([self])
 
-    def _stop_agreed(self) -> bool:
+    def after_iteration(self, out: dict[str, Any]) -> None:
+        """Log the iteration, evaluate and checkpoint when due."""
+        cfg = self.cfg
+        self.logger.iteration(self, out)
+        for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
+            if every and self.iteration % every == 0 and self.dist.is_main:
+                self.logger.evaluation(self, self.evaluate_front(kind), kind)
+        if self.iteration % cfg.checkpoint_every == 0:
+            self.save()
+        if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
+            self.save(self.run_dir / f"checkpoint_{self.iteration:06d}.pt")
+
+    @property
+    def finished(self) -> bool:
+        return self.iteration >= self.cfg.iterations
+
+    def stop_agreed(self) -> bool:
         """Whether to stop now. Under several ranks all of them agree (a signal seen by any rank
         stops every rank after the same iteration): one all-reduce of the flag."""
         if not self.dist.enabled:
-            return self._stop
-        agreed = self.dist.any(self._stop)
-        if agreed and not self._stop:
-            self._stop, self._stop_since = True, time.monotonic()
+            return self.stop.requested
+        agreed = self.dist.any(self.stop.requested)
+        if agreed:
+            self.stop.request()
         return agreed
-
-    @contextmanager
-    def _signals(self):
-        """SIGINT / SIGTERM finish the current iteration, write a checkpoint and stop. Yields a
-        function that installs the handlers again: a native library imported mid-run may replace
-        them. Triton, which the first compiled update imports on a GPU, installs LLVM's signal
-        handlers, under which a SIGTERM has ended processes at once (triton-lang/triton#4129);
-        a GPU run with ``ppo.compile`` stopped that way without its checkpoint."""
-        def handler(signum, frame):
-            now = time.monotonic()
-            if self._stop:  # a second signal: stop now
-                if self.dist.enabled and now - self._stop_since < SIGNAL_REPEAT_S:
-                    return  # the first one again, through another route
-                raise KeyboardInterrupt
-            self._stop, self._stop_since = True, now
-            if self.dist.is_main:
-                print(f"\nreceived {signal.Signals(signum).name}: writing a checkpoint after this iteration "
-                      f"(send again to stop at once)", flush=True)
-        def install() -> dict:
-            return {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-        previous = install()
-        try:
-            yield install
-        finally:
-            for s, h in previous.items():
-                signal.signal(s, h)
 
     def evaluate_front(self, kind: str = "eval") -> dict[str, Any]:
         """The front of a fixed evaluation grid: `eval` (ours: the original and Sobol designs x a
@@ -325,18 +310,66 @@ class Trainer:
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, env=None,
-               dist: Distributed | None = None) -> "Trainer":
+               dist: Distributed | None = None, stop: StopRequest | None = None) -> "Trainer":
         """Continue the run in `run_dir` from its checkpoint; `overrides` may change e.g. `steps`.
         Any number of ranks can resume a checkpoint written by any number of ranks."""
         state = load_checkpoint(Path(run_dir) / CHECKPOINT)
         cfg = build_config({**flatten(state["config"]), **(overrides or {})})
-        trainer = cls(cfg, run_dir, env=env, dist=dist)
+        trainer = cls(cfg, run_dir, env=env, dist=dist, stop=stop)
         trainer.load_state_dict(state)
         return trainer
 
     def save_config(self) -> None:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
+
+
+def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
+    """One iteration of each run: every rollout is launched before any is waited for, then every
+    update, so that on a GPU the runs' work (each on its own stream) overlaps. Each run's
+    `collect_s` and `learn_s` are those of all of them together."""
+    t0 = time.perf_counter()
+    for trainer in trainers:
+        with trainer.on_stream():
+            trainer.launch_rollout()
+    stats = []
+    for trainer in trainers:
+        with trainer.on_stream():
+            stats.append(trainer.finish_rollout())
+    _sync(trainers[0].device)
+    t1 = time.perf_counter()
+    metrics = []
+    for trainer in trainers:
+        with trainer.on_stream():
+            metrics.append(trainer.learn())
+    _sync(trainers[0].device)
+    t2 = time.perf_counter()
+    for trainer in trainers:
+        trainer.iteration += 1
+        trainer.env_steps += trainer.cfg.steps_per_iteration
+    return [{**s, **m, "collect_s": t1 - t0, "learn_s": t2 - t1} for s, m in zip(stats, metrics)]
+
+
+def run_side_by_side(trainers: Sequence[Trainer]) -> None:
+    """Train every run until its `cfg.steps`, iterating them together (`train_iterations`); they
+    share one `StopRequest`, so a SIGINT/SIGTERM checkpoints all of them after the same iteration."""
+    stop = trainers[0].stop
+    assert all(t.stop is stop for t in trainers), "runs trained side by side share one StopRequest"
+    for trainer in trainers:
+        trainer.logger.start(trainer)
+    with stop.handling_signals() as install_handlers:
+        while not trainers[0].stop_agreed():
+            active = [t for t in trainers if not t.finished]
+            if not active:
+                break
+            for trainer, out in zip(active, train_iterations(active)):
+                trainer.after_iteration(out)
+            install_handlers()  # again: a library this iteration imported may have replaced them
+        # Still under the handlers: a signal now (a job's time limit) lets the last
+        # checkpoints and the curves finish instead of killing the process mid-save.
+        for trainer in trainers:
+            trainer.save()
+            trainer.logger.close(interrupted=stop.requested)
 
 
 def _sync(device: torch.device) -> None:

@@ -101,6 +101,7 @@ class BatchedSimulator:
         self.site_xpos = wp.to_torch(self.data.site_xpos)  # [N, nsite, 3]
         self.overflow = wp.to_torch(self.data.overflow)  # [N] bitmask, sticky until we clear it
         self._graph = None
+        self._warp_stream = None  # this simulator's own: several simulators' steps may overlap
         self._within_torch_graphs: list = []  # Warp's records of steps captured into torch graphs
 
     @property
@@ -149,7 +150,9 @@ class BatchedSimulator:
             return
         # Warp runs on its own stream (CUDA cannot capture torch's default stream), ordered
         # after torch's pending work and before torch's next work by stream waits, not syncs.
-        warp_stream = wp.get_stream(self._wp_device)
+        if self._warp_stream is None:
+            self._warp_stream = wp.Stream(self._wp_device)
+        warp_stream = self._warp_stream
         warp_stream.wait_stream(wp.stream_from_torch(torch_stream))
         with wp.ScopedStream(warp_stream):
             if self._graph is None:
