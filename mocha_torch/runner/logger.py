@@ -26,34 +26,34 @@ SYSTEM_FILE = "system.jsonl"
 class TrainLogger:
     """Progress bar and TensorBoard writer of one run (created lazily, so tests can skip them).
 
-    A disabled logger (ranks other than 0) writes and prints nothing.
+    A disabled logger (ranks other than 0) writes and prints nothing. It is handed values: the
+    iteration, the env steps and the metrics of each call, never the trainer.
     """
 
-    def __init__(self, run_dir: Path, cfg, enabled: bool = True):
-        self.run_dir, self.cfg, self.enabled = run_dir, cfg, enabled
+    def __init__(self, run_dir: Path, cfg, objective_names: tuple[str, ...], enabled: bool = True):
+        self.run_dir, self.cfg, self.objective_names, self.enabled = run_dir, cfg, objective_names, enabled
         self.writer = self.bar = None
         self.wall_s = 0.0  # training wall-clock, carried across resumes
         self._t_last = None
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
-        self.history: list[dict[str, Any]] = []
         self.progress = cfg.progress  # a progress bar (off for all but one of runs trained side by side)
 
-    def start(self, trainer) -> None:
+    def start(self, iteration: int, env_steps: int, device, ranks: int, param_counts: dict[str, int]) -> None:
+        """Open the writers of a run starting (or resuming) at `iteration`, on `ranks` processes."""
         if not self.enabled:
             return
         from torch.utils.tensorboard import SummaryWriter
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        trainer.save_config()
+        (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
         with open(self.run_dir / SYSTEM_FILE, "a") as f:  # one row per start: a resumed run may move machines
-            f.write(json.dumps({"iteration": trainer.iteration, "device": device_name(trainer.device),
-                                "processes": trainer.dist.world_size, **versions()}) + "\n")
-        self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=trainer.env_steps or None)
-        counts = trainer.param_counts
+            f.write(json.dumps({"iteration": iteration, "device": device_name(device),
+                                "processes": ranks, **versions()}) + "\n")
+        self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=env_steps or None)
+        counts = param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
         self.writer.add_text("hyperparameters", f"|parameter|value|\n|-|-|\n{rows}\n|actor parameters|{counts['actor']}|"
-                             f"\n|critic parameters|{counts['critic']}|", trainer.env_steps)
-        ranks = trainer.dist.world_size
+                             f"\n|critic parameters|{counts['critic']}|", env_steps)
         per_rank = self.cfg.designs // ranks
         split = f", over {ranks} processes of {per_rank} design{'s' * (per_rank > 1)} each" if ranks > 1 else ""
         print(f"{self.cfg.arch} on {self.cfg.robot}: {self.cfg.num_worlds} worlds "
@@ -62,7 +62,7 @@ class TrainLogger:
         if self.progress:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=self.cfg.iterations * self.cfg.steps_per_iteration, initial=trainer.env_steps,
+            self.bar = tqdm(total=self.cfg.iterations * self.cfg.steps_per_iteration, initial=env_steps,
                             unit="step", unit_scale=True, dynamic_ncols=True)
         self._t_last = time.perf_counter()
 
@@ -73,13 +73,14 @@ class TrainLogger:
             out.update(TrainLogger._flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {prefix + k: v})
         return out
 
-    def iteration(self, trainer, out: dict[str, Any]) -> None:
+    def iteration(self, iteration: int, env_steps: int, out: dict[str, Any]) -> None:
+        """The metrics `out` of the iteration that brought the run to `iteration` and `env_steps`."""
         if not self.enabled:
             return
         now = time.perf_counter()
         self.wall_s += now - self._t_last
         self._t_last = now
-        step, n = trainer.env_steps, self.cfg.steps_per_iteration
+        step, n = env_steps, self.cfg.steps_per_iteration
         scalars = {
             "charts/scalarised_return": float(out["scalar_return"]),
             "charts/episodes": float(out["episodes"]),
@@ -88,42 +89,41 @@ class TrainLogger:
             "charts/wall_s": self.wall_s,
             "health/diverged_worlds": float(out["diverged"]),
         }
-        for name, ret, per_step in zip(trainer.env.objective_names, out["episode_return"].tolist(),
+        for name, ret, per_step in zip(self.objective_names, out["episode_return"].tolist(),
                                        out["reward_per_step"].tolist()):
             scalars[f"charts/return_{name}"] = ret  # episodes that ended in this iteration
             scalars[f"charts/reward_per_step_{name}"] = per_step
         for key in ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction", "grad_norm", "loss"):
             scalars[f"losses/{key}"] = float(out[key])
-        for name, value in zip(trainer.env.objective_names, out["explained_variance"].tolist()):
+        for name, value in zip(self.objective_names, out["explained_variance"].tolist()):
             scalars[f"losses/explained_variance_{name}"] = value
         for tag, value in scalars.items():
             if value == value:  # NaN: no episode ended in this iteration
                 self.writer.add_scalar(tag, value, step)
         if scalars["charts/scalarised_return"] == scalars["charts/scalarised_return"]:
             self.last_return = scalars["charts/scalarised_return"]
-        self._record({"iteration": trainer.iteration, "env_steps": step, **scalars})
+        self._record({"iteration": iteration, "env_steps": step, **scalars})
         if self.bar is not None:
             self.bar.update(n)
             self.bar.set_postfix(ret=f"{self.last_return:.1f}",
                                  sps=f"{scalars['charts/env_steps_per_s']:.3g}", refresh=False)
 
-    def evaluation(self, trainer, result: dict[str, Any], kind: str = "eval") -> None:
+    def evaluation(self, iteration: int, env_steps: int, result: dict[str, Any], kind: str = "eval") -> None:
         """An evaluation front's metrics under tag group `kind` (`eval` or `eval_mocha`)."""
         if not self.enabled:
             return
-        step = trainer.env_steps
+        step = env_steps
         self.writer.add_scalar(f"{kind}/hypervolume", result["hypervolume"], step)
         self.writer.add_scalar(f"{kind}/spacing", result["spacing"], step)
         self.writer.add_scalar(f"{kind}/hypervolume_vs_wall_s", result["hypervolume"], int(self.wall_s))
-        self._record({"iteration": trainer.iteration, "env_steps": step, f"{kind}/hypervolume": result["hypervolume"],
+        self._record({"iteration": iteration, "env_steps": step, f"{kind}/hypervolume": result["hypervolume"],
                       f"{kind}/spacing": result["spacing"], "charts/wall_s": self.wall_s})
-        message = (f"iteration {trainer.iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
+        message = (f"iteration {iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
                    f"spacing {result['spacing']:.4g}")
         (self.bar.write if self.bar is not None else print)(message)
 
     def _record(self, row: dict[str, Any]) -> None:
-        """Keep the row and append it to history.jsonl at once, so a killed run loses none."""
-        self.history.append(row)
+        """Append the row to history.jsonl at once, so a killed run loses none."""
         with open(self.run_dir / "history.jsonl", "a") as f:
             f.write(json.dumps(row) + "\n")
 

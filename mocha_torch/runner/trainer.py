@@ -4,7 +4,6 @@ several (`runner/distributed.py`, docs/distributed.md)."""
 
 from __future__ import annotations
 
-import json
 import time
 from contextlib import nullcontext
 from pathlib import Path
@@ -96,7 +95,7 @@ class Trainer:
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
         self.obs: torch.Tensor | None = None
-        self.logger = TrainLogger(self.run_dir, cfg, enabled=dist.is_main)
+        self.logger = TrainLogger(self.run_dir, cfg, env.objective_names, enabled=dist.is_main)
         self.evaluations: dict = {}  # kind -> FrontEvaluation, made at the first evaluation
         self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
         self.stream: torch.cuda.Stream | None = None
@@ -217,10 +216,10 @@ class Trainer:
     def after_iteration(self, out: dict[str, Any]) -> None:
         """Log the iteration, evaluate and checkpoint when due."""
         cfg = self.cfg
-        self.logger.iteration(self, out)
+        self.logger.iteration(self.iteration, self.env_steps, out)
         for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
             if every and self.iteration % every == 0 and self.dist.is_main:
-                self.logger.evaluation(self, self.evaluate_front(kind), kind)
+                self.logger.evaluation(self.iteration, self.env_steps, self.evaluate_front(kind), kind)
         if self.iteration % cfg.checkpoint_every == 0:
             self.save()
         if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
@@ -319,10 +318,6 @@ class Trainer:
         trainer.load_state_dict(state)
         return trainer
 
-    def save_config(self) -> None:
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
-
 
 def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
     """One iteration of each run: every rollout is launched before any is waited for, then every
@@ -356,7 +351,8 @@ def run_side_by_side(trainers: Sequence[Trainer]) -> None:
     stop = trainers[0].stop
     assert all(t.stop is stop for t in trainers), "runs trained side by side share one StopRequest"
     for trainer in trainers:
-        trainer.logger.start(trainer)
+        trainer.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
+                             trainer.param_counts)
     with stop.handling_signals() as install_handlers:
         while not trainers[0].stop_agreed():
             active = [t for t in trainers if not t.finished]
