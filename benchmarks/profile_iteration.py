@@ -119,7 +119,7 @@ def main() -> None:
               f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)
-        profiled(lambda: trainer.ppo.update(trainer.storage, trainer.contexts), device, "update", args.top, args.out)
+        profiled(lambda: trainer.ppo.update(trainer.collector.storage, trainer.contexts), device, "update", args.top, args.out)
 
 
 if __name__ == "__main__":

@@ -729,7 +729,8 @@ def test_nan_in_the_real_simulation_is_masked_out_of_the_update(tmp_path):
     out = trainer.train_iteration()
     assert seen[3].nonzero().flatten().tolist() == [5] and sum(int(d.sum()) for d in seen) == 1
     assert out["diverged"].item() == 1
-    assert not trainer.storage.valid[3, 5] and trainer.storage.valid.sum() == trainer.storage.valid.numel() - 1
+    valid = trainer.collector.storage.valid
+    assert not valid[3, 5] and valid.sum() == valid.numel() - 1
     assert_trainer_finite(trainer)
     assert any((a != b).any() for a, b in zip(initial, trainer.ppo.params))
     assert torch.isfinite(env.qpos).all() and torch.isfinite(env.qvel).all()
@@ -746,7 +747,7 @@ def test_compiled_collection_of_a_real_env_matches_plain(tmp_path):
     assert [t.env.cfg.compile_step for t in trainers] == [False, True]
     for trainer in trainers:
         trainer.train_iteration()
-    plain, compiled = (t.storage for t in trainers)
+    plain, compiled = (t.collector.storage for t in trainers)
     for name in ("obs", "u", "log_prob", "values", "rewards"):
         torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-4, atol=1e-4)
     assert torch.equal(plain.terminated, compiled.terminated) and torch.equal(plain.valid, compiled.valid)

@@ -8,6 +8,7 @@ import torch
 from mocha_torch.runner import Trainer, load_run
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint
 from mocha_torch.runner.config import build_config, resolve
+from mocha_torch.runner.rollout import RolloutCollector
 from toy_env import SMALL_RECIPE, ToyEnv
 
 
@@ -142,7 +143,7 @@ def test_compiled_collection_matches_plain(tmp_path):
     trainers = [toy_trainer(tmp_path / str(c), collect_compile=c) for c in (False, True)]
     for _ in range(3):
         stats = [trainer.train_iteration() for trainer in trainers]
-        (plain, compiled) = (trainer.storage for trainer in trainers)
+        (plain, compiled) = (trainer.collector.storage for trainer in trainers)
         for name in ("obs", "u", "log_prob", "values", "rewards", "next_values"):
             torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-3, atol=1e-3)  # float reordering, compounded over updates
         for name in ("terminated", "truncated", "valid"):
@@ -150,5 +151,5 @@ def test_compiled_collection_matches_plain(tmp_path):
         for key in ("episode_return", "reward_per_step", "episodes"):
             torch.testing.assert_close(stats[0][key], stats[1][key], rtol=1e-4, atol=1e-4, equal_nan=True)
     assert stats[0]["episodes"] > 0  # episodes ended, so the tallies were exercised
-    for step in (Trainer._act_step, Trainer._record_step, Trainer._values_step):  # each one compiled
+    for step in (RolloutCollector._act_step, RolloutCollector._record_step, RolloutCollector._values_step):  # each one compiled
         assert _debug_get_cache_entry_list(step.__code__), step.__name__

@@ -1,5 +1,6 @@
-"""What one rollout of the trainer needs besides its storage: its random draws made ahead, its
-episode tallies, and the optional CUDA graph that replays all its steps at once.
+"""A run's rollouts: `RolloutCollector` (the steps, the storage and every buffer at a fixed
+address), their random draws made ahead, their episode tallies, and the optional CUDA graph that
+replays all of a rollout's steps at once.
 
 Drawing a rollout's action and reset noise before its first step (each generator's draws in the
 order the steps would make them) leaves the rollout's numbers unchanged and leaves the steps
@@ -16,6 +17,8 @@ from torch import Tensor
 from torch.utils._pytree import tree_leaves
 
 from mocha_torch.algorithm.mo_ppo import on_side_stream
+from mocha_torch.algorithm.sampling import world_contexts
+from mocha_torch.algorithm.storage import RolloutStorage
 
 
 @dataclass
@@ -90,3 +93,110 @@ class GraphedRollout:
         self.obs_in.copy_(obs)
         self.graph.replay()
         return self.obs_out.clone()
+
+
+class RolloutCollector:
+    """The rollouts of one run (one rank's worlds): the environment's current observations, the
+    storage, and every buffer a rollout reads or writes besides the env's own.
+
+    The rule for all of them: allocated once, here, and written in place, never rebound, so that a
+    captured rollout (`GraphedRollout`, `TrainConfig.collect_cuda_graph`) replays the addresses it
+    captured. The policy parameters are the one input copied in before each replay.
+    """
+
+    def __init__(self, cfg, env, ppo, normalizer, dist) -> None:
+        self.cfg, self.env, self.ppo, self.normalizer, self.dist = cfg, env, ppo, normalizer, dist
+        self.device, n_obj = ppo.device, env.n_obj
+        T, N = cfg.rollout_steps, env.num_worlds
+        self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, n_obj, self.device)
+        self.raw_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # for the normaliser
+        self.final_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # raw, for truncations
+        self.episode_return = torch.zeros(N, n_obj, device=self.device)
+        self.noise = RolloutNoise.allocate(T, ppo, env)
+        self.tally = RolloutTally.zeros(n_obj, self.device)
+        self.w_world = torch.zeros(N, n_obj, device=self.device)  # each world's trade-off
+        self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
+        # fullgraph: a graph break could hide a host sync. The step index t compiles twice
+        # (as a constant, then as a symbol once it changes).
+        compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.collect_compile else (lambda fn: fn)
+        self._act, self._record = compiled(self._act_step), compiled(self._record_step)
+        self._values = compiled(self._values_step)
+        self.obs: Tensor | None = None
+
+    def start_epoch(self, contexts: Tensor) -> None:
+        """Give the worlds the designs of `contexts` ``[G, n_obj + D]`` and start new episodes."""
+        self.env.set_designs(world_contexts(contexts[:, self.env.n_obj:], self.cfg.trials))
+        self.obs = self.env.reset()
+        self.episode_return.zero_()
+
+    @torch.no_grad()
+    def launch(self, contexts: Tensor) -> None:
+        """The rollout's control steps, with no host sync: on a GPU they are queued, not waited for."""
+        env, ppo = self.env, self.ppo
+        ppo.begin_rollout(contexts)
+        self.noise.draw(ppo, env)
+        self.w_world.copy_(world_contexts(contexts[:, : env.n_obj], self.cfg.trials))
+        self.tally.zero_()
+        if self.graphed_rollout is None:
+            self.obs = self._rollout_steps(self.obs)
+        else:
+            self.obs = self.graphed_rollout(self.obs, ppo.rollout_params())
+
+    @torch.no_grad()
+    def finish(self) -> dict[str, torch.Tensor]:
+        """The launched rollout's bootstrap values, the normaliser's update and the episode statistics
+        (tensors) over the worlds of every rank."""
+        cfg, env, st, ppo, obs = self.cfg, self.env, self.storage, self.ppo, self.obs
+        # V(s_{t+1}): the next step's value, the bootstrap at the end, the final obs where truncated.
+        st.next_values[:-1] = st.values[1:]
+        st.next_values[-1] = ppo.value(self.normalizer.normalize(obs))
+        for t in torch.nonzero(st.truncated.any(1)).flatten().tolist():
+            final = ppo.value(self.normalizer.normalize(self.final_obs[t]))
+            st.next_values[t] = torch.where(st.truncated[t, :, None], final, st.next_values[t])
+        self.dist.update_normalizer(self.normalizer, self.raw_obs, mask=st.valid)  # with every rank's rows
+        env.check_overflow()
+        reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
+        nan = torch.tensor(float("nan"), device=self.device)
+        return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
+                "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
+                "reward_per_step": reward_sum / (cfg.rollout_steps * cfg.num_worlds),
+                "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
+
+    def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
+        """The `rollout_steps` control steps of a rollout from `obs`, then the values of all its
+        steps; returns the last observation. No random draws, host syncs or new inputs of its own:
+        `GraphedRollout` can capture it."""
+        for t in range(self.cfg.rollout_steps):
+            obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
+            next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
+            self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
+            obs = next_obs
+        self._values()
+        return obs
+
+    def _values_step(self) -> None:
+        """V(s_t) of every step of the rollout, in one pass (``MOPPO.rollout_values``)."""
+        self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))
+
+    def _act_step(self, obs: torch.Tensor, noise: torch.Tensor):
+        """One step's normalised observation and ``MOPPO.sample`` of it."""
+        obs_n = self.normalizer.normalize(obs)
+        return obs_n, *self.ppo.sample(obs_n, noise)
+
+    def _record_step(self, t: int, obs, obs_n, u, log_prob, rewards, terminated, truncated, info) -> None:
+        """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""
+        st, tally = self.storage, self.tally
+        valid = ~info["diverged"]
+        st.add(t, obs=obs_n, u=u, log_prob=log_prob, rewards=rewards, terminated=terminated,
+               truncated=truncated, valid=valid)
+        self.raw_obs[t] = obs
+        self.final_obs[t] = info["final_obs"]
+        valid_rewards = torch.where(valid[:, None], rewards, 0.0)
+        tally.reward_sum += valid_rewards.sum(0)
+        self.episode_return += valid_rewards
+        done = (terminated | truncated).float()
+        tally.finished += (self.episode_return * done[:, None]).sum(0)
+        tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
+        tally.count += done.sum()
+        tally.diverged += info["diverged"].sum()
+        self.episode_return *= 1.0 - done[:, None]

@@ -12,14 +12,14 @@ from typing import Any, Sequence
 import torch
 
 from envs import get_robot
-from mocha_torch.algorithm import MOPPO, RolloutStorage, RunningMeanStd
-from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs, world_contexts
+from mocha_torch.algorithm import MOPPO, RunningMeanStd
+from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
 from mocha_torch.networks import build_actor_critic, param_count
 from mocha_torch.runner.checkpoint import load_checkpoint, save_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
-from mocha_torch.runner.rollout import GraphedRollout, RolloutNoise, RolloutTally
+from mocha_torch.runner.rollout import RolloutCollector
 from mocha_torch.runner.stopping import StopRequest
 
 CHECKPOINT = "checkpoint.pt"
@@ -78,23 +78,9 @@ class Trainer:
                          trajectory_length=cfg.unroll)
         dist.check_identical(self.ppo.params, "initial network weights")
         self.normalizer = RunningMeanStd(env.obs_dim).to(self.device)
-        T = cfg.rollout_steps
-        self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, env.n_obj, self.device)
-        self.raw_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # for the normaliser
-        self.final_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # raw, for truncations
-        self.episode_return = torch.zeros(N, env.n_obj, device=self.device)
-        self.noise = RolloutNoise.allocate(T, self.ppo, env)
-        self.tally = RolloutTally.zeros(env.n_obj, self.device)
-        self.w_world = torch.zeros(N, env.n_obj, device=self.device)  # each world's trade-off
-        self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
-        # fullgraph: a graph break could hide a host sync. The step index t compiles twice
-        # (as a constant, then as a symbol once it changes).
-        compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.collect_compile else (lambda fn: fn)
-        self._act, self._record = compiled(self._act_step), compiled(self._record_step)
-        self._values = compiled(self._values_step)
+        self.collector = RolloutCollector(cfg, env, self.ppo, self.normalizer, dist)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
-        self.obs: torch.Tensor | None = None
         self.logger = TrainLogger(self.run_dir, cfg, env.objective_names, enabled=dist.is_main)
         self.evaluations: dict = {}  # kind -> FrontEvaluation, made at the first evaluation
         self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
@@ -108,9 +94,7 @@ class Trainer:
     def _start_epoch(self, epoch: int) -> None:
         designs, tradeoffs = epoch_grid(self.cfg, self.n_obj, self.env.design_dim, epoch, self.device)
         self.contexts = context_grid(self.dist.local_designs(designs), tradeoffs)  # [G / R, n_obj + D]
-        self.env.set_designs(world_contexts(self.contexts[:, self.n_obj:], self.cfg.trials))
-        self.obs = self.env.reset()
-        self.episode_return.zero_()
+        self.collector.start_epoch(self.contexts)
 
     # --- one iteration ---------------------------------------------------------------------
     def on_stream(self):
@@ -127,82 +111,19 @@ class Trainer:
         self.launch_rollout()
         return self.finish_rollout()
 
-    @torch.no_grad()
     def launch_rollout(self) -> None:
         """The rollout's control steps, with no host sync: on a GPU they are queued, not waited for."""
         if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:
             self._start_epoch(self.iteration // self.cfg.epoch_iterations)
-        env, ppo = self.env, self.ppo
-        ppo.begin_rollout(self.contexts)
-        self.noise.draw(ppo, env)
-        self.w_world.copy_(world_contexts(self.contexts[:, : self.n_obj], self.cfg.trials))
-        self.tally.zero_()
-        if self.graphed_rollout is None:
-            self.obs = self._rollout_steps(self.obs)
-        else:
-            self.obs = self.graphed_rollout(self.obs, ppo.rollout_params())
+        self.collector.launch(self.contexts)
 
-    @torch.no_grad()
     def finish_rollout(self) -> dict[str, torch.Tensor]:
         """The launched rollout's bootstrap values, normaliser update and episode statistics."""
-        cfg, env, st, ppo, obs = self.cfg, self.env, self.storage, self.ppo, self.obs
-        # V(s_{t+1}): the next step's value, the bootstrap at the end, the final obs where truncated.
-        st.next_values[:-1] = st.values[1:]
-        st.next_values[-1] = ppo.value(self.normalizer.normalize(obs))
-        for t in torch.nonzero(st.truncated.any(1)).flatten().tolist():
-            final = ppo.value(self.normalizer.normalize(self.final_obs[t]))
-            st.next_values[t] = torch.where(st.truncated[t, :, None], final, st.next_values[t])
-        self.dist.update_normalizer(self.normalizer, self.raw_obs, mask=st.valid)  # with every rank's rows
-        env.check_overflow()
-        reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
-        nan = torch.tensor(float("nan"), device=self.device)
-        return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
-                "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
-                "reward_per_step": reward_sum / (cfg.rollout_steps * cfg.num_worlds),
-                "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
-
-    def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
-        """The `rollout_steps` control steps of a rollout from `obs`, then the values of all its
-        steps; returns the last observation. No random draws, host syncs or new inputs of its own:
-        `GraphedRollout` can capture it."""
-        for t in range(self.cfg.rollout_steps):
-            obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
-            next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
-            self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
-            obs = next_obs
-        self._values()
-        return obs
-
-    def _values_step(self) -> None:
-        """V(s_t) of every step of the rollout, in one pass (``MOPPO.rollout_values``)."""
-        self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))
-
-    def _act_step(self, obs: torch.Tensor, noise: torch.Tensor):
-        """One step's normalised observation and ``MOPPO.sample`` of it."""
-        obs_n = self.normalizer.normalize(obs)
-        return obs_n, *self.ppo.sample(obs_n, noise)
-
-    def _record_step(self, t: int, obs, obs_n, u, log_prob, rewards, terminated, truncated, info) -> None:
-        """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""
-        st, tally = self.storage, self.tally
-        valid = ~info["diverged"]
-        st.add(t, obs=obs_n, u=u, log_prob=log_prob, rewards=rewards, terminated=terminated,
-               truncated=truncated, valid=valid)
-        self.raw_obs[t] = obs
-        self.final_obs[t] = info["final_obs"]
-        valid_rewards = torch.where(valid[:, None], rewards, 0.0)
-        tally.reward_sum += valid_rewards.sum(0)
-        self.episode_return += valid_rewards
-        done = (terminated | truncated).float()
-        tally.finished += (self.episode_return * done[:, None]).sum(0)
-        tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
-        tally.count += done.sum()
-        tally.diverged += info["diverged"].sum()
-        self.episode_return *= 1.0 - done[:, None]
+        return self.collector.finish()
 
     def learn(self) -> dict[str, torch.Tensor]:
         """The MO-PPO update on the last rollout; its metrics averaged over ranks, for logging."""
-        return self.dist.mean(self.ppo.update(self.storage, self.contexts))
+        return self.dist.mean(self.ppo.update(self.collector.storage, self.contexts))
 
     def train_iteration(self) -> dict[str, Any]:
         return train_iterations([self])[0]
@@ -261,7 +182,7 @@ class Trainer:
         ppo_state, env_state = self.ppo.state_dict(), env.state_dict()
         state = {"config": self.cfg.to_dict(), "dims": dims, "iteration": self.iteration, "env_steps": self.env_steps,
                  "ppo": ppo_state, "normalizer": self.normalizer.state_dict(),
-                 "env": dist.gather_worlds(env_state), "episode_return": dist.gather_worlds(self.episode_return.clone()),
+                 "env": dist.gather_worlds(env_state), "episode_return": dist.gather_worlds(self.collector.episode_return.clone()),
                  "logger": self.logger.state_dict(), "world_size": dist.world_size}
         if dist.enabled:
             state["rank_generators"] = {"ppo": dist.all_gather(ppo_state["generator"]),
@@ -296,8 +217,8 @@ class Trainer:
         epoch = self.iteration // self.cfg.epoch_iterations  # redrawn anyway if at a boundary
         designs, tradeoffs = epoch_grid(self.cfg, self.n_obj, self.env.design_dim, epoch, self.device)
         self.contexts = context_grid(dist.local_designs(designs), tradeoffs)
-        self.obs = self.env.load_state_dict(_to(env_state, self.device))
-        self.episode_return.copy_(dist.slice_worlds(state["episode_return"]))
+        self.collector.obs = self.env.load_state_dict(_to(env_state, self.device))
+        self.collector.episode_return.copy_(dist.slice_worlds(state["episode_return"]))
         if not same_ranks:
             seed = rank_seed(self.cfg.seed, dist.rank, self.iteration)
             self.ppo.generator.manual_seed(seed)
