@@ -269,7 +269,8 @@ def cmd_evaluate(args) -> None:
 def _render_rollout(args):
     """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
     from envs import get_robot
-    from mocha_torch.render import rollout_trajectory, set_entry
+    from mocha_torch.render.design_sets import set_entry
+    from mocha_torch.render.trajectory import rollout_trajectory
     from mocha_torch.runner.run import load_run
 
     if args.run_dir is None:
@@ -299,7 +300,10 @@ def _render_rollout(args):
 
 
 def cmd_render(args) -> None:
-    from mocha_torch import render
+    from mocha_torch.render import RenderSetupError
+    from mocha_torch.render.frames import render_trajectory
+    from mocha_torch.render.trajectory import Trajectory
+    from mocha_torch.render.video import check_video_options, write_video
 
     if args.no_video and (args.output or not args.save_trajectory):
         raise SystemExit("error: --no-video only saves the rollout: give --save-trajectory FILE, and no -o")
@@ -312,36 +316,38 @@ def cmd_render(args) -> None:
                          f"{', '.join(k for k, v in given.items() if v is not None)}")
     try:
         if args.output:  # checked before the rollout, which may take a while
-            render.check_video_options(args.width, args.height, args.fps, args.output)
+            check_video_options(args.width, args.height, args.fps, args.output)
             _check_writable(Path(args.output).absolute().parent, "-o")
         if args.save_trajectory:
             _check_writable(Path(args.save_trajectory).absolute().parent, "--save-trajectory")
-        traj = render.Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
+        traj = Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
         if args.save_trajectory:
             traj.save(args.save_trajectory)
             print(f"wrote {args.save_trajectory}")
         if args.output:
-            frames = render.render_trajectory(traj, args.width, args.height, args.camera, args.fps)
-            render.write_video(frames, args.output, args.fps)
+            frames = render_trajectory(traj, args.width, args.height, args.camera, args.fps)
+            write_video(frames, args.output, args.fps)
             print(f"wrote {args.output}: {len(frames)} frames, {len(frames) / args.fps:.1f} s")
-    except render.RenderSetupError as e:
+    except RenderSetupError as e:
         raise SystemExit(f"error: {e}") from None
 
 
 def cmd_gallery(args) -> None:
     from envs.builder import design_mjcf
-    from mocha_torch import render
     from mocha_torch.plots import plot_gallery
+    from mocha_torch.render import RenderSetupError
+    from mocha_torch.render.design_sets import gallery_entries
+    from mocha_torch.render.frames import design_stills
 
     if args.max < 1:
         raise SystemExit(f"error: --max must be a positive integer, got {args.max}")
     if Path(args.output).suffix.lower() != ".png":
         raise SystemExit(f"error: the gallery is a picture: name it .png, not {args.output}")
     _check_writable(Path(args.output).absolute().parent, "-o")
-    robot, chosen = render.gallery_entries(args.set_file, args.max)
+    robot, chosen = gallery_entries(args.set_file, args.max)
     try:
-        images = render.design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height)
-    except render.RenderSetupError as e:
+        images = list(design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height))
+    except RenderSetupError as e:
         raise SystemExit(f"error: {e}") from None
     plot_gallery(images, [label for _, label in chosen], args.output, args.columns,
                  title=f"{robot.name}: {len(chosen)} designs of {Path(args.set_file).name}, at one scale")

@@ -11,10 +11,15 @@ import pytest
 import torch
 from PIL import Image
 
-import mocha_torch.render as render
 from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.env import MochaEnv
+from mocha_torch.render import RenderSetupError
+from mocha_torch.render.design_sets import gallery_entries
+from mocha_torch.render.frames import design_stills, render_trajectory
+from mocha_torch.render.gl import use_gl_backend
+from mocha_torch.render.trajectory import Trajectory, rollout_trajectory
+from mocha_torch.render.video import write_video
 from mocha_torch.runner.run import load_run
 from mocha_torch.search.design_front import design_columns
 from mocha_torch.search.objective import PolicyReturns
@@ -39,7 +44,7 @@ def front(run_dir):  # noqa: F811
 
 @pytest.fixture(scope="module")
 def trajectory(run):
-    return render.rollout_trajectory(run, TRADEOFF, DESIGN, steps=40, seed=3)
+    return rollout_trajectory(run, TRADEOFF, DESIGN, steps=40, seed=3)
 
 
 def test_trajectory_is_the_env_rollout_of_the_policy(run, trajectory):
@@ -62,14 +67,14 @@ def test_trajectory_is_the_env_rollout_of_the_policy(run, trajectory):
 def test_a_finished_episode_ends_on_the_pose_that_finished_it(run, trajectory, monkeypatch):
     # An episode of 25 steps: the env restarts the world inside the 25th step.
     short = dataclasses.replace(get_robot("cheetah"), episode_length=25)
-    monkeypatch.setattr(render, "get_robot", lambda name: short)
-    ended = render.rollout_trajectory(run, TRADEOFF, DESIGN, steps=40, seed=3)
+    monkeypatch.setattr("mocha_torch.render.trajectory.get_robot", lambda name: short)
+    ended = rollout_trajectory(run, TRADEOFF, DESIGN, steps=40, seed=3)
     assert len(ended.qpos) == 26 and len(ended.rewards) == 25
     np.testing.assert_array_equal(ended.qpos, trajectory.qpos[:26])
 
 
 def test_frames_show_the_robot_moving(trajectory):
-    frames = render.render_trajectory(trajectory, width=96, height=64, fps=30)
+    frames = render_trajectory(trajectory, width=96, height=64, fps=30)
     assert frames.shape == (13, 64, 96, 3) and frames.dtype == np.uint8  # 0.4 s at 30 fps, both ends
     assert all(frame.std() > 10 for frame in frames)  # sky, floor and robot, not one colour
     # The robot (grey capsules) is in view and moves: the floor and sky are blue.
@@ -84,14 +89,14 @@ def robot_pixels(images: np.ndarray) -> np.ndarray:
 
 
 def test_videos_decode_back_with_every_frame(trajectory, tmp_path):
-    frames = render.render_trajectory(trajectory, width=64, height=48, fps=50)
-    render.write_video(frames, tmp_path / "out.mp4", fps=50)
+    frames = render_trajectory(trajectory, width=64, height=48, fps=50)
+    write_video(frames, tmp_path / "out.mp4", fps=50)
     reader = imageio_ffmpeg.read_frames(str(tmp_path / "out.mp4"))
     meta = next(reader)
     decoded = np.stack([np.frombuffer(f, np.uint8).reshape(48, 64, 3) for f in reader])
     assert meta["size"] == (64, 48) and meta["fps"] == 50 and len(decoded) == len(frames) == 21
     assert np.abs(decoded.astype(int) - frames).mean() < 8  # H.264 is lossy, not wrong
-    render.write_video(frames, tmp_path / "out.gif", fps=50)
+    write_video(frames, tmp_path / "out.gif", fps=50)
     gif = Image.open(tmp_path / "out.gif")
     assert gif.n_frames == len(frames) and gif.size == (64, 48)
 
@@ -102,7 +107,7 @@ def test_render_from_a_pareto_set_then_from_the_saved_trajectory(run_dir, front,
     main(["render", str(run_dir), "--from-set", str(front), "--index", "2", "--steps", "12", *SMALL,
           "-o", str(tmp_path / "set.mp4"), "--save-trajectory", str(saved)])
     assert "rolled out 12 steps of cheetah" in capsys.readouterr().out
-    traj = render.Trajectory.load(saved)
+    traj = Trajectory.load(saved)
     robot = get_robot("cheetah")
     np.testing.assert_array_equal(traj.design, [entry[f"d_{n}"] for n in robot.design_names])
     np.testing.assert_array_equal(traj.tradeoff, [entry[f"w_tilde_{n}"] for n in robot.objective_names])
@@ -122,7 +127,7 @@ def test_a_generalist_design_takes_its_tradeoff_from_the_command_line(run_dir, t
     with pytest.raises(SystemExit, match="without a trade-off; give one with --tradeoff"):
         main(args)
     main([*args, "--tradeoff", "1,0,0"])
-    np.testing.assert_allclose(render.Trajectory.load(saved).design, DESIGN)
+    np.testing.assert_allclose(Trajectory.load(saved).design, DESIGN)
 
 
 @pytest.mark.parametrize("args, message", [
@@ -155,17 +160,17 @@ def test_bad_video_options_get_a_clear_error(trajectory, tmp_path, args, message
 def test_a_saved_trajectory_is_checked_when_loaded(trajectory, tmp_path):
     dataclasses.replace(trajectory, robot="dog").save(tmp_path / "dog.npz")
     with pytest.raises(ValueError, match="unknown robot 'dog'; choose one of: cheetah, hopper, walker"):
-        render.Trajectory.load(tmp_path / "dog.npz")
+        Trajectory.load(tmp_path / "dog.npz")
     np.savez(tmp_path / "other.npz", qpos=trajectory.qpos)
     with pytest.raises(ValueError, match="not a trajectory of mocha-torch render .it lacks robot, design"):
-        render.Trajectory.load(tmp_path / "other.npz")
+        Trajectory.load(tmp_path / "other.npz")
 
 
 def test_no_working_gl_backend_names_the_debian_packages(monkeypatch):
     monkeypatch.delenv("MUJOCO_GL", raising=False)
     monkeypatch.setenv("PYOPENGL_PLATFORM", "glx")  # neither EGL nor OSMesa accepts it
-    with pytest.raises(render.RenderSetupError, match="libegl1 libegl-mesa0 libgl1-mesa-dri.*libosmesa6"):
-        render.use_gl_backend.__wrapped__()
+    with pytest.raises(RenderSetupError, match="libegl1 libegl-mesa0 libgl1-mesa-dri.*libosmesa6"):
+        use_gl_backend.__wrapped__()
 
 
 def test_gallery_keeps_distinct_designs_evenly_spaced_along_the_front(tmp_path):
@@ -175,7 +180,7 @@ def test_gallery_keeps_distinct_designs_evenly_spaced_along_the_front(tmp_path):
             for i, d in enumerate(designs + designs[:1] * 6)]  # 6 distinct designs, the first one 7 times
     path = tmp_path / "front.json"
     path.write_text(json.dumps({"objectives": robot.objective_names, "front": rows}))
-    found, chosen = render.gallery_entries(path, limit=3)
+    found, chosen = gallery_entries(path, limit=3)
     assert found is robot
     np.testing.assert_allclose([d for d, _ in chosen], [designs[0], designs[2], designs[5]])  # of 0..5
     assert chosen[0][1] == "w* = (0.00, 1.00, 0.00)"  # the first entry with that design (run, energy, height)
@@ -191,7 +196,7 @@ def test_gallery_draws_every_design_at_one_scale(tmp_path):
     assert Image.open(tmp_path / "g.png").size[0] > 2 * 96
     from envs.builder import design_mjcf
 
-    stills = render.design_stills([design_mjcf(robot, small), design_mjcf(robot, large)], 96, 64)
+    stills = design_stills([design_mjcf(robot, small), design_mjcf(robot, large)], 96, 64)
     small_px, large_px = (robot_pixels(s).sum() for s in stills)
     assert large_px > 1.5 * small_px > 0  # seen from one distance, the large design looks larger
 

@@ -6,11 +6,11 @@ import base64
 import io
 from collections.abc import Callable
 
-import mujoco
 import numpy as np
 
-from mocha_torch import render
 from mocha_torch.explorer.data import data_url
+from mocha_torch.render import RenderSetupError
+from mocha_torch.render.frames import design_stills
 
 WIDTH, HEIGHT = 320, 240
 
@@ -24,24 +24,14 @@ def _png(image: np.ndarray) -> bytes:
 
 
 def design_pictures(mjcfs: list[str], progress: Callable[[str], None] = print) -> list[str]:
-    """One PNG data: URL per MJCF, as `render.design_stills` draws them (one camera distance for
-    all, so sizes compare), reporting progress every few pictures. Raises `render.RenderSetupError`
-    where no offscreen OpenGL backend works."""
-    render.use_gl_backend()
-    models = [render.scene_model(mjcf, WIDTH, HEIGHT) for mjcf in mjcfs]
-    starts = [m.key("start").qpos for m in models]
-    size = max(render.robot_size(m, q) for m, q in zip(models, starts))
+    """One PNG data: URL per MJCF, as `design_stills` draws them (one camera distance for all, so
+    sizes compare), reporting progress every few pictures. Raises `RenderSetupError` where no
+    offscreen OpenGL backend works."""
     urls = []
-    for i, (model, qpos) in enumerate(zip(models, starts)):
-        data = mujoco.MjData(model)
-        data.qpos[:] = qpos
-        mujoco.mj_forward(model, data)
-        model.stat.extent = size  # as render's stills: the near clipping plane follows the robot, not the floor
-        with mujoco.Renderer(model, HEIGHT, WIDTH) as renderer:
-            renderer.update_scene(data, camera=render.tracking_camera(model, size))
-            urls.append(data_url(_png(renderer.render()), "image/png"))
-        if (i + 1) % 10 == 0 or i + 1 == len(models):
-            progress(f"pictures: {i + 1}/{len(models)} designs rendered")
+    for i, image in enumerate(design_stills(mjcfs, WIDTH, HEIGHT)):
+        urls.append(data_url(_png(image), "image/png"))
+        if (i + 1) % 10 == 0 or i + 1 == len(mjcfs):
+            progress(f"pictures: {i + 1}/{len(mjcfs)} designs rendered")
     return urls
 
 
@@ -55,7 +45,7 @@ def add_pictures(data: dict, cache: dict[str, str] | None = None, progress: Call
         mjcfs = [base64.b64decode(d["mjcf"].split(",", 1)[1]).decode() for d in todo]
         try:
             cache.update(zip((d["mjcf"] for d in todo), design_pictures(mjcfs, progress)))
-        except render.RenderSetupError as e:
+        except RenderSetupError as e:
             data["pictures_note"] = f"No pictures: rendering is unavailable on the machine that built this page ({e})."
             progress(f"pictures: none ({e})")
             return

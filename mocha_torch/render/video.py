@@ -1,0 +1,49 @@
+"""Video files of frames: .mp4 (H.264 through imageio-ffmpeg's own ffmpeg) or .gif (Pillow)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from mocha_torch.render import RenderSetupError
+
+VIDEO_SUFFIXES = (".mp4", ".gif")
+
+
+def check_video_options(width: int, height: int, fps: float, path: str | Path | None = None) -> None:
+    """Refuse a frame size, frame rate or video file that cannot be written, before any work."""
+    if width < 1 or height < 1 or not fps > 0:
+        raise ValueError(f"--width, --height and --fps must be positive; got {width}, {height}, {fps}")
+    if path is None:
+        return
+    suffix = Path(path).suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise ValueError(f"cannot write a video to {path}: name it .mp4 or .gif")
+    if suffix == ".mp4":
+        if width % 2 or height % 2:
+            raise ValueError(f"an .mp4 (H.264, yuv420p) needs an even frame size; got {width}x{height}")
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise RenderSetupError('writing .mp4 needs imageio-ffmpeg: pip install -e ".[render]" '
+                                   "(or write a .gif)") from None
+
+
+def write_video(frames: np.ndarray, path: str | Path, fps: float = 30.0) -> None:
+    """Write `frames [F, H, W, 3]` (uint8) as .mp4 or .gif, by the file's suffix."""
+    check_video_options(frames.shape[2], frames.shape[1], fps, path)
+    if Path(path).suffix.lower() == ".gif":
+        from PIL import Image
+
+        images = [Image.fromarray(frame) for frame in frames]
+        images[0].save(path, save_all=True, append_images=images[1:], duration=1000.0 / fps, loop=0)
+        return
+    import imageio_ffmpeg
+
+    writer = imageio_ffmpeg.write_frames(str(path), (frames.shape[2], frames.shape[1]), fps=fps, codec="libx264",
+                                         pix_fmt_out="yuv420p", macro_block_size=1)
+    writer.send(None)  # starts ffmpeg
+    for frame in frames:
+        writer.send(np.ascontiguousarray(frame))
+    writer.close()
