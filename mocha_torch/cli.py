@@ -242,12 +242,10 @@ def cmd_generalist(args) -> None:
 
 def cmd_evaluate(args) -> None:
     import numpy as np
-    import torch
 
     from envs import get_robot
-    from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs
+    from mocha_torch.evaluation import RunEvaluator
     from mocha_torch.runner.run import load_run
-    from mocha_torch.search.objective import PolicyReturns
 
     design, tradeoff = _parse_vector(args.design, "design"), _parse_vector(args.tradeoff, "tradeoff")
     for name in ("trials", "steps"):
@@ -256,10 +254,7 @@ def cmd_evaluate(args) -> None:
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     robot = get_robot(run.config.robot)
-    # Checked here: PolicyReturns clamps designs and renormalises trade-offs (for search rounding).
-    check_tradeoffs(torch.tensor([tradeoff]), robot.n_obj)
-    check_designs(torch.tensor([design]), robot.design_dim)
-    returns = PolicyReturns(run, 1, args.trials, seed=args.seed, steps=args.steps).all_trials([tradeoff], [design])[0]
+    returns = RunEvaluator(run, 1, args.trials, seed=args.seed, steps=args.steps).returns([tradeoff], [design])[0]
     mean = returns.mean(0)
     sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros_like(mean)
     for name, m, e in zip(robot.objective_names, mean, sem):

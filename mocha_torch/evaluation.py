@@ -1,22 +1,26 @@
 """Deterministic rollouts of `H(w, d)` for batches of (trade-off, design) pairs.
 
-Used by the training loop's evaluation fronts (`EvalGrid`, `FrontEvaluation`), by `evaluate`, and by the searches:
-every pair of a batch (times `trials`) runs in one batched environment.
+`PolicyEvaluator` runs every pair of a batch (times `trials`) in one batched environment. The
+training loop's evaluation fronts use it (`EvalGrid`, `FrontEvaluation`); `RunEvaluator` serves
+a trained run's policy to `evaluate` and to the searches.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
-from mocha_torch.algorithm.normalization import RunningMeanStd
+from envs import get_robot
 from envs.parametric import ORIGINAL_DESIGN_VALUE
+from mocha_torch.algorithm.normalization import RunningMeanStd
 from mocha_torch.algorithm.sampling import (
     check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs,
 )
 from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.networks import Actor, distributions
+from mocha_torch.runner.run import Run
 
 
 class PolicyEvaluator:
@@ -57,6 +61,33 @@ class PolicyEvaluator:
             running &= ~(terminated | truncated)
         env.sim.check_overflow()
         return total.view(self.capacity, self.trials, n_obj)[:P]
+
+
+class RunEvaluator:
+    """A trained run's `PolicyEvaluator` for any number of pairs, NumPy in and out (float64).
+
+    Pairs are evaluated `capacity` at a time, each times `trials` worlds, in one batched
+    rollout. Calling it gives the mean returns `[P, n_obj]`: the searches' `evaluate`.
+    """
+
+    def __init__(self, run: Run, capacity: int, trials: int, seed: int, steps: int | None = None):
+        self.robot = get_robot(run.config.robot)
+        self.evaluator = PolicyEvaluator(run.actor, run.normalizer, self.robot, capacity, trials, run.device,
+                                         seed=seed, steps=steps)
+        self.capacity = capacity
+
+    def returns(self, tradeoffs, designs) -> np.ndarray:
+        """Per-trial returns `[P, trials, n_obj]` for `tradeoffs [P, n_obj]`, `designs [P, design_dim]`."""
+        w = torch.as_tensor(np.asarray(tradeoffs), dtype=torch.float32)
+        d = torch.as_tensor(np.asarray(designs), dtype=torch.float32)
+        out = []  # the evaluator refuses trade-offs off the simplex and designs outside [0, 1]
+        for start in range(0, len(w), self.capacity):
+            chunk = slice(start, start + self.capacity)
+            out.append(self.evaluator.returns(w[chunk], d[chunk]).cpu().double().numpy())
+        return np.concatenate(out)
+
+    def __call__(self, tradeoffs, designs) -> np.ndarray:
+        return self.returns(tradeoffs, designs).mean(axis=1)
 
 
 @dataclass(frozen=True)

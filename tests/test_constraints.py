@@ -192,8 +192,8 @@ def test_an_infeasible_set_is_refused_before_any_rollout(monkeypatch) -> None:
     def no_rollouts(*args, **kwargs):
         raise AssertionError("a rollout was prepared")
 
-    monkeypatch.setattr(design_front, "PolicyReturns", no_rollouts)
-    monkeypatch.setattr(generalist, "PolicyReturns", no_rollouts)
+    monkeypatch.setattr(design_front, "RunEvaluator", no_rollouts)
+    monkeypatch.setattr(generalist, "RunEvaluator", no_rollouts)
     run = SimpleNamespace(config=SimpleNamespace(robot="cheetah"))
     texts = ("bthigh >= 1.5", "bthigh + bshin <= 2", "mass <= 40")
     with pytest.raises(ValueError) as info:

@@ -14,6 +14,7 @@ from PIL import Image
 from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.env import MochaEnv
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.render import RenderSetupError
 from mocha_torch.render.design_sets import gallery_entries
 from mocha_torch.render.frames import design_stills, render_trajectory
@@ -22,7 +23,6 @@ from mocha_torch.render.trajectory import Trajectory, rollout_trajectory
 from mocha_torch.render.video import write_video
 from mocha_torch.runner.run import load_run
 from mocha_torch.search.design_front import design_columns
-from mocha_torch.search.objective import PolicyReturns
 from test_search_end_to_end import run_dir  # noqa: F401 (the tiny trained cheetah run, a fixture)
 
 TRADEOFF, DESIGN = [0.2, 0.3, 0.5], [0.1, 0.9, 0.5, 0.2, 0.7, 0.4]
@@ -60,7 +60,7 @@ def test_trajectory_is_the_env_rollout_of_the_policy(run, trajectory):
     np.testing.assert_allclose(trajectory.rewards, torch.stack(rewards).numpy(), rtol=1e-6)
     assert trajectory.qpos.shape == (41, 9) and trajectory.qvel.shape == (41, 9) and trajectory.dt == 0.01
     # The same return as `evaluate --trials 1 --seed 3 --steps 40`, through the batched evaluator.
-    evaluated = PolicyReturns(run, 1, 1, seed=3, steps=40).all_trials([TRADEOFF], [DESIGN])[0, 0]
+    evaluated = RunEvaluator(run, 1, 1, seed=3, steps=40).returns([TRADEOFF], [DESIGN])[0, 0]
     np.testing.assert_allclose(trajectory.returns, evaluated, rtol=1e-5)
 
 

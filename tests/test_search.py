@@ -279,7 +279,7 @@ def test_archive_front_is_the_non_dominated_set_of_every_evaluation() -> None:
 def test_search_seed_scores_both_fronts_and_the_summary_holds_them() -> None:
     from mocha_torch.search.design_front import ParetoConfig, search_seed, summarize
 
-    class SphereReturns:  # a PolicyReturns stand-in: the synthetic problem, no rollouts
+    class SphereReturns:  # a RunEvaluator stand-in: the synthetic problem, no rollouts
         robot = SimpleNamespace(n_obj=2, design_dim=_DESIGN_DIM, name="sphere")
 
         def __call__(self, tradeoffs, designs):

@@ -26,10 +26,10 @@ import numpy as np
 
 from envs import get_robot
 from envs.parametric import design_to_scales
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.runner.run import Run
 from mocha_torch.search.constraints import ConstraintSet
 from mocha_torch.search.metrics import front_metrics
-from mocha_torch.search.objective import PolicyReturns
 from mocha_torch.search.pareto import (
     SearchResult, archive_front, das_dennis_partitions, design_pareto_set, evaluate_candidates, random_candidates,
     search_design_front, simplex_grid,
@@ -91,30 +91,30 @@ def search_constraints(robot, texts, progress=print) -> ConstraintSet:
     return constraints
 
 
-def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, objective: PolicyReturns,
+def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, evaluator: RunEvaluator,
                           tied: bool = False) -> dict:
     """Design Pareto set of `archive` for `w_star`, re-evaluated on fresh rollouts; with `tied`,
     also each chosen design conditioned on `w*` itself."""
     index = design_pareto_set(archive, w_star)  # [E]
     w_tilde, designs = archive.tradeoffs[index], archive.designs[index]
-    fresh = objective(w_tilde, designs)
+    fresh = evaluator(w_tilde, designs)
     g = None if archive.constraints is None else archive.constraints[index]
     result = {"index": index, "w_star": w_star, "w_tilde": w_tilde, "designs": designs, "returns": fresh, "g": g,
               "search_returns": archive.returns[index], "metrics": front_metrics(fresh),
               "w_distance": np.abs(w_tilde - w_star).sum(-1) / 2}  # total-variation distance, in [0, 1]
     if tied:
-        result["tied_returns"] = objective(w_star, designs)
+        result["tied_returns"] = evaluator(w_star, designs)
         result["tied_metrics"] = front_metrics(result["tied_returns"])
     return result
 
 
-def search_seed(objective: PolicyReturns, cfg: ParetoConfig, seed: int, progress=print,
+def search_seed(evaluator: RunEvaluator, cfg: ParetoConfig, seed: int, progress=print,
                 constraints: ConstraintSet | None = None) -> dict:
     """One seed's NSGA-III search and random search, scored by both fronts (over feasible
     candidates only, with `constraints`)."""
-    n_obj, dim = objective.robot.n_obj, objective.robot.design_dim
+    n_obj, dim = evaluator.robot.n_obj, evaluator.robot.design_dim
     if cfg.pop_size < n_obj:
-        raise ValueError(f"--pop-size must be at least the {n_obj} objectives of {objective.robot.name} (the initial "
+        raise ValueError(f"--pop-size must be at least the {n_obj} objectives of {evaluator.robot.name} (the initial "
                          f"population holds the simplex corners), got {cfg.pop_size}; use --pop-size {n_obj} or more")
     w_star = simplex_grid(n_obj, das_dennis_partitions(n_obj, cfg.eval_points))
     # Drawn first: a constraint set that rejection cannot satisfy fails before any rollout.
@@ -127,16 +127,16 @@ def search_seed(objective: PolicyReturns, cfg: ParetoConfig, seed: int, progress
         progress(f"seed {seed} generation {generation}/{cfg.generations}: {len(archive.returns)} evaluated{feasible}, "
                  f"archive front hypervolume {best['hypervolume']:.4g} ({best['size']} points)")
 
-    archive = search_design_front(objective, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report,
+    archive = search_design_front(evaluator, n_obj, dim, cfg.pop_size, cfg.generations, seed, callback=report,
                                   constraints=constraints)
     search_s = time.perf_counter() - start
-    random = evaluate_candidates(objective, random_x[: len(archive.returns)], n_obj, constraints)
+    random = evaluate_candidates(evaluator, random_x[: len(archive.returns)], n_obj, constraints)
     return {"seed": seed, "search_s": search_s, "evaluations": len(archive.returns),
             "feasible_evaluations": int(archive.feasible.sum()), "archive": archive, "random_archive": random,
             "archive_front": {"nsga3": front_metrics(archive.returns[archive.feasible]),
                               "random": front_metrics(random.returns)},
-            "design_pareto_set": {"nsga3": select_and_reevaluate(archive, w_star, objective, tied=True),
-                                  "random": select_and_reevaluate(random, w_star, objective)},
+            "design_pareto_set": {"nsga3": select_and_reevaluate(archive, w_star, evaluator, tied=True),
+                                  "random": select_and_reevaluate(random, w_star, evaluator)},
             "total_s": time.perf_counter() - start}
 
 
@@ -154,8 +154,8 @@ def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> d
                 "constraints": constraints.texts}
 
     for seed in cfg.seeds:
-        objective = PolicyReturns(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
-        seeds.append(search_seed(objective, cfg, seed, progress, constraints))
+        evaluator = RunEvaluator(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
+        seeds.append(search_seed(evaluator, cfg, seed, progress, constraints))
         front, dps = seeds[-1]["archive_front"], seeds[-1]["design_pareto_set"]
         progress(f"seed {seed}: archive front hypervolume {front['nsga3']['hypervolume']:.4g} "
                  f"(random {front['random']['hypervolume']:.4g}) | Design Pareto set "

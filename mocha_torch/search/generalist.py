@@ -22,10 +22,10 @@ from typing import ClassVar
 import numpy as np
 import torch
 
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.runner.run import Run
 from mocha_torch.search.design_front import describe_constraints, search_constraints
 from mocha_torch.search.metrics import hypervolume
-from mocha_torch.search.objective import PolicyReturns
 from mocha_torch.search.pareto import tradeoffs_with_corners
 from mocha_torch.search.turbo import TurboConfig, turbo_maximize
 
@@ -81,11 +81,12 @@ def generalist_tradeoffs(n: int, n_obj: int) -> np.ndarray:
     return tradeoffs_with_corners(np.random.default_rng(TRADEOFF_SEED), n, n_obj)
 
 
-class DesignFront:
-    """`f(designs [q, D]) -> [q]` hypervolumes of each design's front; remembers every evaluation."""
+class DesignHypervolume:
+    """TuRBO's objective `f(designs [q, D]) -> [q]`: the hypervolume of each design's own front
+    over the fixed `tradeoffs`; remembers every evaluation."""
 
-    def __init__(self, objective: PolicyReturns, tradeoffs: np.ndarray):
-        self.objective, self.tradeoffs = objective, tradeoffs
+    def __init__(self, evaluator: RunEvaluator, tradeoffs: np.ndarray):
+        self.evaluator, self.tradeoffs = evaluator, tradeoffs
         self.designs: list[np.ndarray] = []
         self.returns: list[np.ndarray] = []  # [B, n_obj] per design
 
@@ -94,7 +95,7 @@ class DesignFront:
         q, B = len(designs), len(self.tradeoffs)
         w = np.tile(self.tradeoffs, (q, 1))
         d = np.repeat(designs, B, axis=0)
-        return self.objective(w, d).reshape(q, B, -1)
+        return self.evaluator(w, d).reshape(q, B, -1)
 
     def __call__(self, X: torch.Tensor) -> torch.Tensor:
         designs = X.detach().cpu().double().numpy()
@@ -105,6 +106,7 @@ class DesignFront:
 
 
 def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
+    """TuRBO (SCBO under constraints) over designs, then the chosen designs' fronts re-evaluated."""
     from envs import get_robot
 
     robot = get_robot(run.config.robot)
@@ -116,18 +118,18 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
                              f"are among them), got {getattr(cfg, name)}; use {option} {n_obj} or more")
     constraints = search_constraints(robot, cfg.constraints, progress)  # before any rollout
     tradeoffs = generalist_tradeoffs(cfg.tradeoffs, n_obj)
-    objective = PolicyReturns(run, cfg.batch * len(tradeoffs), cfg.trials, seed=2000 + cfg.seed, steps=cfg.steps)
-    front = DesignFront(objective, tradeoffs)
+    objective = DesignHypervolume(RunEvaluator(run, cfg.batch * len(tradeoffs), cfg.trials, seed=2000 + cfg.seed,
+                                               steps=cfg.steps), tradeoffs)
     start = time.perf_counter()
 
     def report(n_evals, best_y, state):
         progress(f"TuRBO {n_evals} designs: best hypervolume {best_y:.4g}, trust region {state.length:.3g}")
 
     c = (lambda X: torch.from_numpy(constraints(X))) if len(constraints) else None
-    best_x, best_y, history = turbo_maximize(front, robot.design_dim, cfg.budget, cfg.batch, cfg.seed,
+    best_x, best_y, history = turbo_maximize(objective, robot.design_dim, cfg.budget, cfg.batch, cfg.seed,
                                              TurboConfig(n_init=cfg.n_init), callback=report, constraints=c)
     search_s = time.perf_counter() - start
-    designs, returns = np.stack(front.designs), np.stack(front.returns)  # [n, D], [n, B, n_obj]
+    designs, returns = np.stack(objective.designs), np.stack(objective.returns)  # [n, D], [n, B, n_obj]
     feasible = constraints.feasible(designs) if len(constraints) else np.ones(len(designs), dtype=bool)  # [n]
     if not feasible.any():
         raise ValueError(f"SCBO evaluated {len(designs)} designs and none satisfies {' and '.join(constraints.texts)}; "
@@ -139,8 +141,8 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
     chosen |= {f"{name} specialist": designs[i] for name, i in specialists.items()}
     # Every chosen design's front, re-evaluated on fresh rollouts over a larger trade-off set, in one rollout.
     front_tradeoffs = generalist_tradeoffs(cfg.front_tradeoffs, n_obj)
-    final = DesignFront(PolicyReturns(run, len(chosen) * len(front_tradeoffs), cfg.trials, seed=3000 + cfg.seed,
-                                      steps=cfg.front_steps), front_tradeoffs)
+    final = DesignHypervolume(RunEvaluator(run, len(chosen) * len(front_tradeoffs), cfg.trials, seed=3000 + cfg.seed,
+                                           steps=cfg.front_steps), front_tradeoffs)
     fronts = dict(zip(chosen, final.fronts(np.stack([np.asarray(d, dtype=np.float64) for d in chosen.values()]))))
     return {"config": asdict(cfg), "constraints": constraints.texts,
             "constraint_values": {label: constraints(np.asarray(d, dtype=np.float64))[0] for label, d in chosen.items()}
