@@ -41,12 +41,6 @@ def split_spec(spec: str) -> tuple[Path, str]:
     return Path(path).expanduser().resolve(), name
 
 
-def canonical_spec(spec: str) -> str:
-    """`/absolute/path/robot.py:NAME` of a robot file spec."""
-    path, name = split_spec(spec)
-    return f"{path}:{name}"
-
-
 def run_label(spec: str) -> str:
     """A short name for folders: a built-in robot's name, or `<file stem>-<NAME>` of a robot file."""
     if not is_robot_file(spec):

@@ -175,7 +175,3 @@ class ParametricRobot:
     def original_design(self) -> np.ndarray:
         """The design whose scales are all 1: the original robot."""
         return np.full(self.design_dim, ORIGINAL_DESIGN_VALUE)
-
-    def site_index(self, name: str) -> int:
-        """Column of site `name` in `StepContext.site_z`."""
-        return self.sites.index(name)

@@ -10,12 +10,10 @@ from mocha_torch.algorithm import (
     check_tradeoffs,
     context_grid,
     merge_stats,
-    merge_worlds,
     normalize_per_design,
     sample_designs,
     sample_tradeoffs,
     scalarize,
-    split_worlds,
     vector_gae,
     world_contexts,
 )
@@ -95,13 +93,6 @@ def test_context_grid_and_world_layout():
         for k in range(K):
             for c in range(C):
                 assert torch.equal(worlds[(m * K + k) * C + c], expected[m * K + k])
-    per_world = torch.arange(3 * M * K * C).reshape(3, M * K * C)  # [T, N]
-    split = split_worlds(per_world, M, K, C)
-    assert split.shape == (3, M, K, C)
-    assert split[2, 1, 2, 0] == per_world[2, (1 * K + 2) * C + 0]
-    assert torch.equal(merge_worlds(split), per_world)
-    with_obj = per_world.unsqueeze(-1).expand(3, M * K * C, 2)  # [T, N, n_obj]
-    assert torch.equal(merge_worlds(split_worlds(with_obj, M, K, C, dim=1), dim=1), with_obj)
 
 
 # --- validators --------------------------------------------------------------------------

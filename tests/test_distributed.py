@@ -126,7 +126,7 @@ def worlds_of(storage: RolloutStorage, start: int, stop: int) -> RolloutStorage:
 def gradient_and_update(algo: MOPPO, contexts: torch.Tensor, storage: RolloutStorage) -> dict[str, list]:
     """The (reduced) loss gradient over all of `algo`'s contexts, then the weights after `update`."""
     batch = algo.prepare(storage, contexts)
-    algo.loss(batch, torch.arange(algo.G)).loss.backward()
+    algo.minibatch_loss(algo.select(batch, torch.arange(algo.G)), algo.entropy_noise(batch.u.shape)).loss.backward()
     if algo.reduce_gradients is not None:
         algo.reduce_gradients(algo.params)
     grads = [p.grad.clone() for p in algo.params]

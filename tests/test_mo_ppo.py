@@ -207,13 +207,13 @@ def test_weights_generated_once_per_rollout_and_once_per_minibatch(arch: str) ->
             return original(ctx)
 
         net.make_params = counted
-    storage = rollout(algo, contexts, seed=1)  # T steps of act and value
+    storage = rollout(algo, contexts, seed=1)  # T steps of sample and value
     assert calls == {"actor": 1, "critic": 1}
     algo.update(storage, contexts)
     steps = cfg.epochs * cfg.minibatches
     assert calls == {"actor": 1 + steps, "critic": 1 + steps}
     with pytest.raises(RuntimeError, match="begin_rollout"):
-        algo.act(storage.obs[0])
+        algo.sample(storage.obs[0])
 
 
 # --- advantage normalisation -------------------------------------------------------------
@@ -310,7 +310,7 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
     def full_loss():
         algo.generator.manual_seed(7)  # the same entropy sample both times
         with torch.no_grad():
-            return algo.loss(batch, everything)
+            return algo.minibatch_loss(algo.select(batch, everything), algo.entropy_noise(batch.u.shape))
 
     before = full_loss()
     metrics = algo.update(storage, contexts)
@@ -395,18 +395,17 @@ def test_state_dict_round_trip_continues_identically(arch: str) -> None:
 
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
-def test_act_shapes_and_deterministic_mode(arch: str) -> None:
+def test_sample_and_value_shapes(arch: str) -> None:
     algo = make_algo(arch)
     algo.begin_rollout(make_contexts())
     obs = torch.randn(N, OBS)
-    action, u, log_prob, value = algo.act(obs)
+    action, u, log_prob = algo.sample(obs)
+    value = algo.value(obs)
     assert action.shape == u.shape == (N, ACT) and log_prob.shape == (N,) and value.shape == (N, N_OBJ)
     torch.testing.assert_close(action, torch.tanh(u))
-    mode = algo.act_deterministic(obs)
-    assert mode.shape == (N, ACT) and torch.equal(mode, algo.act_deterministic(obs))
-    torch.testing.assert_close(algo.value(obs), value)
-    with pytest.raises(ValueError, match="obs"):
-        algo.act(obs[:-1])
+    for step in (algo.sample, algo.value):
+        with pytest.raises(ValueError, match="obs"):
+            step(obs[:-1])
     # a whole rollout's values in one pass per context are each step's own values
     rollout_obs = torch.randn(3, N, OBS)
     values = algo.rollout_values(rollout_obs)
@@ -416,11 +415,11 @@ def test_act_shapes_and_deterministic_mode(arch: str) -> None:
     assert torch.equal(from_contexts(to_contexts(rollout_obs, algo.G), 3), rollout_obs)
     with pytest.raises(ValueError, match="obs"):
         algo.rollout_values(obs)
-    # noise drawn ahead (a rollout draws every step's first) acts exactly like act's own draw
+    # noise drawn ahead (a rollout draws every step's first) acts exactly like sample's own draw
     state = algo.generator.get_state()
-    drawn = algo.act(obs)
+    drawn = algo.sample(obs)
     algo.generator.set_state(state)
-    ahead = algo.act(obs, algo.action_noise())
+    ahead = algo.sample(obs, algo.action_noise())
     assert all(torch.equal(a, b) for a, b in zip(drawn, ahead))
     with pytest.raises(ValueError, match="minibatches"):
         make_algo(arch, ppo_cfg(minibatches=3))

@@ -95,12 +95,12 @@ def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim:
     algo.begin_rollout(contexts)
     obs = torch.randn(N, obs_dim, generator=g)
     for t in range(T):
-        action, u, log_prob, value = algo.act(obs)
+        action, u, log_prob = algo.sample(obs)
         next_obs = 0.9 * obs + F.pad(action, (0, obs_dim - action_dim)) + 0.1 * torch.randn(N, obs_dim, generator=g)
         rewards = action[:, :n_obj] + 0.1 * torch.randn(N, n_obj, generator=g)
         terminated = torch.rand(N, generator=g) < 0.05
         truncated = (torch.arange(N) % 3 == 0) & (t == T // 2) & truncate
-        storage.add(t, obs=obs, u=u, log_prob=log_prob, values=value, rewards=rewards, next_values=algo.value(next_obs),
+        storage.add(t, obs=obs, u=u, log_prob=log_prob, values=algo.value(obs), rewards=rewards, next_values=algo.value(next_obs),
                     terminated=terminated, truncated=truncated, valid=torch.ones(N, dtype=torch.bool))
         obs = torch.where((terminated | truncated).unsqueeze(-1), torch.randn(N, obs_dim, generator=g), next_obs)
     return storage

@@ -27,10 +27,8 @@ from mocha_torch.algorithm.sampling import (
     check_designs,
     check_tradeoffs,
     context_grid,
-    merge_worlds,
     sample_designs,
     sample_tradeoffs,
-    split_worlds,
     world_contexts,
 )
 from mocha_torch.algorithm.storage import RolloutStorage
@@ -43,12 +41,10 @@ __all__ = [
     "check_tradeoffs",
     "context_grid",
     "merge_stats",
-    "merge_worlds",
     "normalize_per_design",
     "sample_designs",
     "sample_tradeoffs",
     "scalarize",
-    "split_worlds",
     "vector_gae",
     "world_contexts",
     "ADVANTAGE_NORMS",

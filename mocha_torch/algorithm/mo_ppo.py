@@ -278,8 +278,8 @@ class MOPPO:
         return self.G, self.C, self.actor.action_dim
 
     def action_noise(self, out: Tensor | None = None) -> Tensor:
-        """The standard normal draw ``[G, C, A]`` that one ``act`` uses, from this algorithm's
-        generator (a rollout may draw its steps' noise ahead: ``act(obs, noise=)``)."""
+        """The standard normal draw ``[G, C, A]`` that one ``sample`` uses, from this algorithm's
+        generator (a rollout may draw its steps' noise ahead: ``sample(obs, noise=)``)."""
         return torch.randn(self.action_noise_shape, device=self.device, generator=self.generator, out=out)
 
     @torch.no_grad()
@@ -290,17 +290,6 @@ class MOPPO:
         u = distributions.sample(loc, scale, self.generator, noise)
         log_prob = distributions.log_prob(loc, scale, u)  # [G, C]
         return torch.tanh(u).flatten(0, 1), u.flatten(0, 1), log_prob.flatten(0, 1)
-
-    @torch.no_grad()
-    def act(self, obs: Tensor, noise: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """``sample`` and the values ``[N, n_obj]`` of ``obs [N, obs_dim]``."""
-        return *self.sample(obs, noise), self.value(obs)
-
-    @torch.no_grad()
-    def act_deterministic(self, obs: Tensor) -> Tensor:
-        """Mode action ``tanh(loc) [N, A]`` for ``obs [N, obs_dim]``."""
-        loc, _ = self.actor.dist_params(self._cached()[0], self._group(obs))
-        return distributions.mode(loc).flatten(0, 1)
 
     @torch.no_grad()
     def value(self, obs: Tensor) -> Tensor:
@@ -380,17 +369,12 @@ class MOPPO:
         """Standard normal noise of the minibatch's ``u`` shape for its entropy sample."""
         return torch.randn(tuple(shape), device=self.device, generator=self.generator)
 
-    def loss(self, batch: PPOBatch, idx: Tensor, noise: Tensor | None = None) -> PPOLoss:
-        """The PPO loss of contexts ``idx`` of ``batch``, with parameters regenerated with grad.
-
-        The entropy is Brax's estimate at a fresh reparameterised sample of the current policy
-        (``noise``, drawn from the generator if not given).
-        """
-        mb = self.select(batch, idx)
-        return self.minibatch_loss(mb, self.entropy_noise(mb.u.shape) if noise is None else noise)
-
     def minibatch_loss(self, mb: Minibatch, noise: Tensor) -> PPOLoss:
-        """The PPO loss of one gathered minibatch, ``noise`` the entropy sample's ``N(0, 1)`` draw."""
+        """The PPO loss of one gathered minibatch, with parameters regenerated with grad.
+
+        The entropy is Brax's estimate at a fresh reparameterised sample of the current policy,
+        ``noise`` its ``N(0, 1)`` draw (``entropy_noise``).
+        """
         loc, scale = self.actor.dist_params(self.actor.make_params(mb.contexts), mb.obs)
         entropy = distributions.entropy(scale, distributions.sample(loc, scale, noise=noise))
         return ppo_loss(
@@ -429,7 +413,7 @@ class MOPPO:
         history: list[Tensor] = []  # one [len(METRICS)] row per minibatch step
         for _ in range(self.cfg.epochs):
             for idx in self.minibatch_indices(batch.obs.shape[1]):
-                noise = self.entropy_noise(self._noise_shape(batch, idx))  # before the forward, as in loss()
+                noise = self.entropy_noise(self._noise_shape(batch, idx))  # an input of the step, as a graph needs
                 if self.cfg.cuda_graph:
                     self._graph = self._graph or _GraphedStep(self)
                     history.append(self._graph.step(batch, idx, noise))

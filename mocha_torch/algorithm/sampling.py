@@ -63,17 +63,6 @@ def world_contexts(contexts: Tensor, C: int) -> Tensor:
     return contexts.repeat_interleave(C, dim=0)
 
 
-def split_worlds(x: Tensor, M: int, K: int, C: int, dim: int = -1) -> Tensor:
-    """Unflatten the world axis ``dim`` of ``x`` (size ``N = M*K*C``) into ``[M, K, C]``."""
-    return x.unflatten(dim, (M, K, C))
-
-
-def merge_worlds(x: Tensor, dim: int = -3) -> Tensor:
-    """Inverse of :func:`split_worlds`: flatten axes ``[dim, dim+2]`` (``[M, K, C]``) into ``N``."""
-    start = dim % x.dim()
-    return x.flatten(start, start + 2)
-
-
 def check_tradeoffs(w: Tensor, n_obj: int | None = None) -> None:
     """Raise ``ValueError`` unless ``w [..., n_obj]`` is finite and on the simplex.
 

@@ -172,14 +172,6 @@ class BatchedSimulator:
             self._substeps()
         self._graph = capture.graph
 
-    def forward(self) -> None:
-        """Recompute positions-dependent quantities (for rendering or inspection)."""
-        if self.device.type == "cuda":
-            torch.cuda.synchronize(self.device)
-        with wp.ScopedDevice(self._wp_device):
-            mjw.forward(self.model, self.data)
-        wp.synchronize_device(self._wp_device)
-
     def check_overflow(self) -> None:
         """Raise if any world lost contacts or constraints since the last check (one host sync)."""
         bad = self.overflow & FATAL_OVERFLOWS
