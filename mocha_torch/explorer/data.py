@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from torch.utils._pytree import tree_map
 
 from envs import get_robot
 from envs.builder import design_mjcf
@@ -38,12 +39,8 @@ def data_url(payload: bytes | str, mime: str) -> str:
 
 
 def _finite(x):
-    """JSON has no NaN or infinity: None instead, recursively."""
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_finite(v) for v in x]
-    return None if isinstance(x, float) and not math.isfinite(x) else x
+    """JSON has no NaN or infinity: None instead, anywhere in `x`."""
+    return tree_map(lambda v: None if isinstance(v, float) and not math.isfinite(v) else v, x)
 
 
 def _number(text: str) -> float | str:

@@ -28,6 +28,7 @@ from typing import Any, Iterable
 import torch
 import torch.distributed as tdist
 from torch import Tensor
+from torch.utils._pytree import MappingKey, tree_map_with_path
 
 from mocha_torch.algorithm.normalization import RunningMeanStd, merge_stats
 
@@ -139,27 +140,18 @@ class Distributed:
     def slice_worlds(self, x: Any) -> Any:
         """This rank's share of ``x [R*n, ...]`` along dim 0 (a dict: of every tensor but its
         ``generator``), e.g. a checkpoint's environment state in the single-process layout."""
-        if not self.enabled:
-            return x
-        if isinstance(x, dict):
-            return {k: v if k == "generator" else self.slice_worlds(v) for k, v in x.items()}
-        if not isinstance(x, Tensor):
-            return x
-        if x.shape[0] % self.world_size:
-            raise ValueError(f"{x.shape[0]} rows do not split evenly over {self.world_size} processes")
-        n = x.shape[0] // self.world_size
-        return x[self.rank * n:(self.rank + 1) * n]
+        def share(t: Tensor) -> Tensor:
+            if t.shape[0] % self.world_size:
+                raise ValueError(f"{t.shape[0]} rows do not split evenly over {self.world_size} processes")
+            n = t.shape[0] // self.world_size
+            return t[self.rank * n:(self.rank + 1) * n]
+
+        return _per_world(share, x) if self.enabled else x
 
     def gather_worlds(self, x: Any) -> Any:
         """Inverse of :meth:`slice_worlds`: every rank's ``x [n, ...]`` concatenated in rank
         order along dim 0 (a dict: every tensor but ``generator``, which stays this rank's)."""
-        if not self.enabled:
-            return x
-        if isinstance(x, dict):
-            return {k: v if k == "generator" else self.gather_worlds(v) for k, v in x.items()}
-        if not isinstance(x, Tensor):
-            return x
-        return torch.cat(self.all_gather(x), dim=0)
+        return _per_world(lambda t: torch.cat(self.all_gather(t), dim=0), x) if self.enabled else x
 
     # --- collectives -----------------------------------------------------------------------
     def all_gather(self, x: Tensor) -> list[Tensor]:
@@ -263,3 +255,13 @@ def _comm(x: Tensor) -> Tensor:
     if x.device.type == "cuda" and "nccl" not in backend:
         return x.cpu()
     return x
+
+
+def _per_world(fn, x: Any) -> Any:
+    """``fn`` of every tensor in ``x`` (a tensor, or nested dicts of them) but those under a
+    ``generator`` key: a random-generator state is per rank, not per world."""
+    def leaf(path, v):
+        per_rank = MappingKey("generator") in path
+        return fn(v) if isinstance(v, Tensor) and not per_rank else v
+
+    return tree_map_with_path(leaf, x)

@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from torch.utils._pytree import tree_map
 
 from envs import get_robot
 from envs.builder import design_mjcf
@@ -22,15 +23,8 @@ from envs.parametric import design_to_scales
 
 
 def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    if isinstance(x, np.generic):
-        return x.item()
-    return x
+    """`x` with its NumPy arrays and scalars as Python lists and numbers."""
+    return tree_map(lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v, x)
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
