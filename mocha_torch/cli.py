@@ -270,12 +270,10 @@ def cmd_generalist(args) -> None:
 
 def cmd_evaluate(args) -> None:
     import numpy as np
-    import torch
 
     from envs import get_robot
-    from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs
+    from mocha_torch.evaluation import RunEvaluator
     from mocha_torch.runner.run import load_run
-    from mocha_torch.search.objective import PolicyReturns
 
     design, tradeoff = _parse_vector(args.design, "design"), _parse_vector(args.tradeoff, "tradeoff")
     for name in ("trials", "steps"):
@@ -284,10 +282,7 @@ def cmd_evaluate(args) -> None:
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     robot = get_robot(run.config.robot)
-    # Checked here: PolicyReturns clamps designs and renormalises trade-offs (for search rounding).
-    check_tradeoffs(torch.tensor([tradeoff]), robot.n_obj)
-    check_designs(torch.tensor([design]), robot.design_dim)
-    returns = PolicyReturns(run, 1, args.trials, seed=args.seed, steps=args.steps).all_trials([tradeoff], [design])[0]
+    returns = RunEvaluator(run, 1, args.trials, seed=args.seed, steps=args.steps).returns([tradeoff], [design])[0]
     mean = returns.mean(0)
     sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros_like(mean)
     for name, m, e in zip(robot.objective_names, mean, sem):
@@ -297,7 +292,8 @@ def cmd_evaluate(args) -> None:
 def _render_rollout(args):
     """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
     from envs import get_robot
-    from mocha_torch.render import rollout_trajectory, set_entry
+    from mocha_torch.render.design_sets import set_entry
+    from mocha_torch.render.trajectory import rollout_trajectory
     from mocha_torch.runner.run import load_run
 
     if args.run_dir is None:
@@ -327,7 +323,10 @@ def _render_rollout(args):
 
 
 def cmd_render(args) -> None:
-    from mocha_torch import render
+    from mocha_torch.render import RenderSetupError
+    from mocha_torch.render.frames import render_trajectory
+    from mocha_torch.render.trajectory import Trajectory
+    from mocha_torch.render.video import check_video_options, write_video
 
     if args.no_video and (args.output or not args.save_trajectory):
         raise SystemExit("error: --no-video only saves the rollout: give --save-trajectory FILE, and no -o")
@@ -340,36 +339,38 @@ def cmd_render(args) -> None:
                          f"{', '.join(k for k, v in given.items() if v is not None)}")
     try:
         if args.output:  # checked before the rollout, which may take a while
-            render.check_video_options(args.width, args.height, args.fps, args.output)
+            check_video_options(args.width, args.height, args.fps, args.output)
             _check_writable(Path(args.output).absolute().parent, "-o")
         if args.save_trajectory:
             _check_writable(Path(args.save_trajectory).absolute().parent, "--save-trajectory")
-        traj = render.Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
+        traj = Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
         if args.save_trajectory:
             traj.save(args.save_trajectory)
             print(f"wrote {args.save_trajectory}")
         if args.output:
-            frames = render.render_trajectory(traj, args.width, args.height, args.camera, args.fps)
-            render.write_video(frames, args.output, args.fps)
+            frames = render_trajectory(traj, args.width, args.height, args.camera, args.fps)
+            write_video(frames, args.output, args.fps)
             print(f"wrote {args.output}: {len(frames)} frames, {len(frames) / args.fps:.1f} s")
-    except render.RenderSetupError as e:
+    except RenderSetupError as e:
         raise SystemExit(f"error: {e}") from None
 
 
 def cmd_gallery(args) -> None:
     from envs.builder import design_mjcf
-    from mocha_torch import render
     from mocha_torch.plots import plot_gallery
+    from mocha_torch.render import RenderSetupError
+    from mocha_torch.render.design_sets import gallery_entries
+    from mocha_torch.render.frames import design_stills
 
     if args.max < 1:
         raise SystemExit(f"error: --max must be a positive integer, got {args.max}")
     if Path(args.output).suffix.lower() != ".png":
         raise SystemExit(f"error: the gallery is a picture: name it .png, not {args.output}")
     _check_writable(Path(args.output).absolute().parent, "-o")
-    robot, chosen = render.gallery_entries(args.set_file, args.max)
+    robot, chosen = gallery_entries(args.set_file, args.max)
     try:
-        images = render.design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height)
-    except render.RenderSetupError as e:
+        images = list(design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height))
+    except RenderSetupError as e:
         raise SystemExit(f"error: {e}") from None
     plot_gallery(images, [label for _, label in chosen], args.output, args.columns,
                  title=f"{robot.name}: {len(chosen)} designs of {Path(args.set_file).name}, at one scale")
