@@ -1,16 +1,14 @@
 """Where a training iteration's time goes: torch.profiler over one collection and one update.
 
-  python benchmarks/profile_iteration.py [--robot cheetah] [--arch mdh] [--tf32] [--graphs] [--compile] [--fused-adam]
-                                             [--bf16] [--collect-compile] [--top 15] [--out DIR]
+  python benchmarks/profile_iteration.py [--robot cheetah] [--preset paper] [any train option] [--top 15] [--out DIR]
 
-Uses the training configuration of `--preset` (paper on a GPU). Prints, for the collection and
-for the PPO update separately, the wall time, the summed GPU kernel time (less than the wall
-time where the GPU waits on the host: launches, Python) and the kernels that take the most
-GPU time. `--graphs` profiles the captured rollout and update (both captured during the
-warm-up iterations) instead of the eager ones; `--compile` runs the update's loss through
-torch.compile (`ppo.compile`), `--fused-adam` uses the fused Adam (`ppo.fused_adam`), `--bf16`
-computes the networks' hidden layers in bf16 (`bf16`), `--collect-compile` compiles the rollout's
-per-step torch work (`collect_compile`). `--out` also writes each phase's full
+Uses the training configuration of `--preset` (paper on a GPU) with any of `mocha-torch train`'s
+config options over it (the same options, e.g. `--arch mlp`, `--collect-cuda-graph true
+--ppo.cuda-graph true`). Prints, for the collection and for the PPO update separately, the wall
+time, the summed GPU kernel time (less than the wall time where the GPU waits on the host:
+launches, Python) and the kernels that take the most GPU time. With the CUDA graphs on, the
+captured rollout and update (both captured during the warm-up iterations) are profiled.
+`--out` also writes each phase's full
 table, a Chrome trace and a summary of the trace's kernels (`kernel_summary`: how many of each
 kind, their time, and the time the GPU ran none).
 """
@@ -26,6 +24,7 @@ from pathlib import Path
 import torch
 from torch.profiler import ProfilerActivity, profile
 
+from mocha_torch.cli import add_config_options, config_overrides
 from mocha_torch.runner.config import resolve
 from mocha_torch.runner.trainer import Trainer
 
@@ -86,35 +85,26 @@ def profiled(fn, device: torch.device, label: str, top: int, out: Path | None) -
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--robot", default="cheetah", choices=["cheetah", "walker"])
-    parser.add_argument("--arch", default="mdh", choices=["mdh", "mlp"])
-    parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
-    parser.add_argument("--tf32", action="store_true", help="TF32 matmuls")
-    parser.add_argument("--graphs", action="store_true",
-                        help="captured rollout and update (collect_cuda_graph, ppo.cuda_graph; GPU only)")
-    parser.add_argument("--compile", action="store_true", help="torch.compile the update's loss (ppo.compile)")
-    parser.add_argument("--fused-adam", action="store_true", help="the fused Adam (ppo.fused_adam)")
-    parser.add_argument("--bf16", action="store_true", help="bf16 hidden layers (bf16)")
-    parser.add_argument("--collect-compile", action="store_true",
-                        help="the rollout's per-step torch work through torch.compile (collect_compile)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
+    add_config_options(parser)
     args = parser.parse_args()
-    device = torch.device(args.device)
-    switches = {"tf32": args.tf32, "collect_cuda_graph": args.graphs, "ppo.cuda_graph": args.graphs,
-                "ppo.compile": args.compile, "ppo.fused_adam": args.fused_adam, "bf16": args.bf16,
-                "collect_compile": args.collect_compile}
-    cfg = resolve(args.robot, args.preset, {}, {"device": str(device), "arch": args.arch, "progress": False,
-                                                 "eval_every": 0, "mocha_eval_every": 0,
-                                                 **{k: True for k, on in switches.items() if on}},  # the preset's otherwise
-                 device.type == "cuda")
+    gpu = torch.cuda.is_available()
+    overrides = {"device": "cuda" if gpu else "cpu", "progress": False, "eval_every": 0, "mocha_eval_every": 0,
+                 **config_overrides(args)}
+    try:
+        cfg = resolve(args.robot, args.preset, {}, overrides, gpu)
+    except ValueError as e:
+        parser.error(str(e))
+    device = torch.device(cfg.device)
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as run_dir:
         trainer = Trainer(cfg, run_dir)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-        print(f"{args.robot} {args.arch} tf32={cfg.tf32} graphs={cfg.collect_cuda_graph} compile={cfg.ppo.compile} "
+        print(f"{args.robot} {cfg.arch} tf32={cfg.tf32} graphs={cfg.collect_cuda_graph} compile={cfg.ppo.compile} "
               f"fused_adam={cfg.ppo.fused_adam} bf16={cfg.bf16} collect_compile={cfg.collect_compile}: "
               f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")

@@ -57,15 +57,24 @@ def _check_writable(directory: Path, option: str) -> None:
                          f"choose a writable directory") from None
 
 
-def _add_config_options(parser: argparse.ArgumentParser) -> None:
+def add_config_options(parser: argparse.ArgumentParser, skip: tuple[str, ...] = ("robot",)) -> None:
+    """An option `--name V` for every training config field but `skip` (`train`'s, and the
+    benchmarks'); `config_overrides` reads them back."""
     from mocha_torch.runner.config import flat_docs, flat_fields
 
     docs = flat_docs()
     group = parser.add_argument_group("configuration (any field; defaults from the preset)")
     for name, f in flat_fields().items():
-        if name in ("robot",):
+        if name in skip:
             continue
         group.add_argument(f"--{name.replace('_', '-')}", dest=name, default=None, metavar="V", help=docs.get(name, ""))
+
+
+def config_overrides(args: argparse.Namespace) -> dict:
+    """The config fields given as options (`add_config_options`), as text for `resolve` to check."""
+    from mocha_torch.runner.config import flat_fields
+
+    return {k: getattr(args, k) for k in flat_fields() if getattr(args, k, None) is not None}
 
 
 def cmd_train(args: argparse.Namespace, overrides: dict) -> None:
@@ -428,7 +437,7 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seeds", type=int, nargs="+", metavar="N",
                        help="train one run per seed side by side in this process, into RUN_DIR/seedN "
                             "(default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
-    _add_config_options(train)
+    add_config_options(train)
 
     from mocha_torch.search.design_front import ParetoConfig
     from mocha_torch.search.generalist import GeneralistConfig
@@ -535,10 +544,7 @@ def main(argv: list[str] | None = None) -> None:
         command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
     try:
         if args.command == "train":
-            from mocha_torch.runner.config import flat_fields
-
-            overrides = {k: getattr(args, k) for k in flat_fields() if getattr(args, k, None) is not None}
-            cmd_train(args, overrides)
+            cmd_train(args, config_overrides(args))
         elif args.command == "export-design":
             cmd_export_design(args)
         else:
