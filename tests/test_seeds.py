@@ -2,6 +2,8 @@
 as one, and bad combinations of options are refused."""
 
 import json
+import signal
+import subprocess
 import sys
 from pathlib import Path
 
@@ -13,7 +15,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.seeds import resume_seeds, start_seeds, train_seeds  # noqa: E402
-from test_reliability import TINY_OPTIONS, TINY_STEPS  # noqa: E402
+from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
+from test_reliability import TINY_OPTIONS, TINY_STEPS, _train_command, _wait_for_iteration  # noqa: E402
 from test_training import toy_config  # noqa: E402
 from toy_env import ToyEnv  # noqa: E402
 
@@ -96,3 +99,37 @@ def test_resume_with_seeds_or_of_an_empty_folder_is_refused(tmp_path):
         main(["train", "cheetah", "--resume", str(tmp_path), "--seeds", "0", "1"])
     with pytest.raises(SystemExit, match="checkpoint"):
         main(["train", "cheetah", "--resume", str(tmp_path)])
+
+
+def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_path):
+    run = tmp_path / "run"
+    process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS), "--seeds", "0", "1"),
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _wait_for_iteration(process, run / "seed1" / "checkpoint.pt", at_least=2)
+    process.send_signal(signal.SIGKILL)
+    assert process.wait(timeout=30) == -signal.SIGKILL
+    process.stdout.close()
+    killed_at = {seed: load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] for seed in (0, 1)}
+    target = max(killed_at.values()) + 2
+    resumed = subprocess.run([sys.executable, "-m", "mocha_torch", "train", "cheetah", "--resume", str(run),
+                              "--steps", str(target * TINY_STEPS), "--progress", "false"],
+                             capture_output=True, text=True, timeout=120)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    for seed, at in killed_at.items():  # each from its own checkpoint (the kill may fall between them)
+        assert f"resuming {run / f'seed{seed}'} at iteration {at} " in resumed.stdout
+        assert load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] == target
+        rows = [json.loads(line) for line in (run / f"seed{seed}" / "history.jsonl").read_text().splitlines()]
+        assert [r["iteration"] for r in rows][-(target - at):] == list(range(at + 1, target + 1))
+
+
+def test_sigterm_checkpoints_every_seed_after_the_same_iteration(tmp_path):
+    run = tmp_path / "run"
+    process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS), "--seeds", "3", "5"),
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _wait_for_iteration(process, run / "seed5" / "checkpoint.pt", at_least=1)
+    process.send_signal(signal.SIGTERM)
+    output, _ = process.communicate(timeout=60)
+    assert process.returncode == 0, output
+    assert output.count("received SIGTERM") == 1  # one request for both runs
+    iterations = {load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] for seed in (3, 5)}
+    assert len(iterations) == 1 and iterations.pop() < 1000
