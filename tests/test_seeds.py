@@ -101,10 +101,15 @@ def test_resume_with_seeds_or_of_an_empty_folder_is_refused(tmp_path):
         main(["train", "cheetah", "--resume", str(tmp_path)])
 
 
+def start_training(run: Path, *options: str) -> subprocess.Popen:
+    """A tiny cheetah training of (nearly) unbounded steps, in a process of its own."""
+    return subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS), *options),
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
 def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_path):
     run = tmp_path / "run"
-    process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS), "--seeds", "0", "1"),
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = start_training(run, "--seeds", "0", "1")
     _wait_for_iteration(process, run / "seed1" / "checkpoint.pt", at_least=2)
     process.send_signal(signal.SIGKILL)
     assert process.wait(timeout=30) == -signal.SIGKILL
@@ -124,8 +129,7 @@ def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_pa
 
 def test_sigterm_checkpoints_every_seed_after_the_same_iteration(tmp_path):
     run = tmp_path / "run"
-    process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS), "--seeds", "3", "5"),
-                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    process = start_training(run, "--seeds", "3", "5")
     _wait_for_iteration(process, run / "seed5" / "checkpoint.pt", at_least=1)
     process.send_signal(signal.SIGTERM)
     output, _ = process.communicate(timeout=60)

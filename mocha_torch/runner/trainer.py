@@ -245,25 +245,26 @@ def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
     update, so that on a GPU the runs' work (each on its own stream) overlaps. Each run's
     `collect_s` and `learn_s` are those of all of them together."""
     t0 = time.perf_counter()
-    for trainer in trainers:
-        with trainer.on_stream():
-            trainer.launch_rollout()
-    stats = []
-    for trainer in trainers:
-        with trainer.on_stream():
-            stats.append(trainer.finish_rollout())
+    _each(trainers, "launch_rollout")
+    stats = _each(trainers, "finish_rollout")
     _sync(trainers[0].device)
     t1 = time.perf_counter()
-    metrics = []
-    for trainer in trainers:
-        with trainer.on_stream():
-            metrics.append(trainer.learn())
+    metrics = _each(trainers, "learn")
     _sync(trainers[0].device)
     t2 = time.perf_counter()
     for trainer in trainers:
         trainer.iteration += 1
         trainer.env_steps += trainer.cfg.steps_per_iteration
     return [{**s, **m, "collect_s": t1 - t0, "learn_s": t2 - t1} for s, m in zip(stats, metrics)]
+
+
+def _each(trainers: Sequence[Trainer], method: str) -> list:
+    """`trainer.<method>()` of each run in turn, each on the run's own stream."""
+    out = []
+    for trainer in trainers:
+        with trainer.on_stream():
+            out.append(getattr(trainer, method)())
+    return out
 
 
 def run_side_by_side(trainers: Sequence[Trainer]) -> None:
