@@ -57,15 +57,15 @@ def _check_writable(directory: Path, option: str) -> None:
                          f"choose a writable directory") from None
 
 
-def add_config_options(parser: argparse.ArgumentParser, skip: tuple[str, ...] = ("robot",)) -> None:
-    """An option `--name V` for every training config field but `skip` (`train`'s, and the
+def add_config_options(parser: argparse.ArgumentParser) -> None:
+    """An option `--name V` for every training config field but the robot (`train`'s, and the
     benchmarks'); `config_overrides` reads them back."""
     from mocha_torch.runner.config import flat_docs, flat_fields
 
     docs = flat_docs()
     group = parser.add_argument_group("configuration (any field; defaults from the preset)")
     for name, f in flat_fields().items():
-        if name in skip:
+        if name == "robot":
             continue
         group.add_argument(f"--{name.replace('_', '-')}", dest=name, default=None, metavar="V", help=docs.get(name, ""))
 
@@ -112,13 +112,12 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
             raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
                              f"cannot be given with it (start a new run with --run-dir instead)")
         runs = [] if (Path(args.resume) / CHECKPOINT).exists() else seed_runs(args.resume)
+        several = bool(runs)
         for run in runs or [Path(args.resume)]:
             _check_resumable(run, args, overrides)
-        if dist.is_main:  # rank 0 alone writes the run directory
-            for run in runs or [Path(args.resume)]:
+            if dist.is_main:  # rank 0 alone writes the run directory
                 _check_writable(run, "--resume")
         kept = {k: v for k, v in overrides.items() if k in RESUME_OPTIONS}
-        several = bool(runs)
         trainers = resume_seeds(args.resume, kept) if several else [Trainer.resume(args.resume, kept, dist=dist)]
         if dist.is_main:
             for trainer in trainers:
