@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
-import resource
 import sys
 import time
 from dataclasses import asdict, dataclass, field
@@ -28,6 +27,7 @@ from pathlib import Path
 import torch
 
 import mocha_torch as mt
+from mocha_torch.system import host_memory_mib as rss_mib
 
 ACTION_MODES = ("uniform", "bang-bang", "saturated", "chatter")
 
@@ -48,18 +48,6 @@ class Tally:
     overflows: list[str] = field(default_factory=list)
     max_abs_qvel: float = 0.0
     seconds: float = 0.0
-
-
-def rss_mib() -> tuple[float, float]:
-    """(current, peak) resident memory of this process in MiB."""
-    try:
-        status = Path("/proc/self/status").read_text()
-        kib = {line.split(":")[0]: int(line.split()[1]) for line in status.splitlines()
-               if line.startswith(("VmRSS", "VmHWM"))}
-        return kib["VmRSS"] / 1024, kib["VmHWM"] / 1024
-    except (OSError, KeyError):
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
-        return peak, peak
 
 
 def corner_designs(design_dim: int) -> torch.Tensor:

@@ -23,6 +23,7 @@ from toy_env import ToyEnv  # noqa: E402
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 
 TIMINGS = ("charts/env_steps_per_s", "charts/collect_s", "charts/learn_s", "charts/wall_s")
+MEMORY = "health/host_rss_gib"  # the process's, shared by runs side by side
 
 
 def toy_env(cfg):
@@ -31,7 +32,7 @@ def toy_env(cfg):
 
 def history(run_dir: Path) -> list[dict]:
     rows = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
-    return [{k: v for k, v in row.items() if k not in TIMINGS} for row in rows]
+    return [{k: v for k, v in row.items() if k not in TIMINGS and k != MEMORY} for row in rows]
 
 
 def assert_same_networks(a: Trainer, b: Trainer) -> None:

@@ -92,6 +92,8 @@ def test_checkpoint_contents_and_config_file(tmp_path):
     assert (tmp_path / "run" / "tensorboard").is_dir()
     rows = (tmp_path / "run" / "history.jsonl").read_text().splitlines()
     assert len(rows) == 2 and json.loads(rows[-1])["iteration"] == 2
+    rss = [json.loads(row)["health/host_rss_gib"] for row in rows]  # each iteration's memory, to see it stay flat
+    assert all(0.01 < gib < 64 for gib in rss), rss
     assert (tmp_path / "run" / "curves.png").stat().st_size > 1000
     with pytest.raises(CheckpointError, match="arch='mdh', not 'mlp'"):
         load_checkpoint(tmp_path / "run" / "checkpoint.pt", arch="mlp")

@@ -4,7 +4,8 @@ TensorBoard tags: `charts/` (returns per objective, scalarised return, env steps
 collection and learning time), `losses/` (policy, value, entropy, KL, clip fraction,
 gradient norm, explained variance per objective), `eval/` (our evaluation front's hypervolume
 and spacing), `eval_mocha/` (MOCHA's evaluation front, the authors' training metric) and
-`health/` (diverged worlds reset).
+`health/` (diverged worlds reset; the process's host and GPU memory, to show it stays flat over a
+long run).
 
 Under data-parallel training only rank 0's logger is enabled: it alone writes TensorBoard,
 `config.json`, `history.jsonl`, `system.jsonl` and the progress bar, from metrics already
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..system import device_name, versions
+from ..system import device_name, memory_gib, versions
 
 SYSTEM_FILE = "system.jsonl"
 
@@ -33,6 +34,7 @@ class TrainLogger:
     def __init__(self, run_dir: Path, cfg, objective_names: tuple[str, ...], enabled: bool = True):
         self.run_dir, self.cfg, self.objective_names, self.enabled = run_dir, cfg, objective_names, enabled
         self.writer = self.bar = None
+        self.device = None
         self.wall_s = 0.0  # training wall-clock, carried across resumes
         self._t_last = None
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
@@ -43,6 +45,8 @@ class TrainLogger:
         if not self.enabled:
             return
         from torch.utils.tensorboard import SummaryWriter
+
+        self.device = device
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
         (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
@@ -88,6 +92,7 @@ class TrainLogger:
             "charts/collect_s": out["collect_s"], "charts/learn_s": out["learn_s"],
             "charts/wall_s": self.wall_s,
             "health/diverged_worlds": float(out["diverged"]),
+            **{f"health/{k}": v for k, v in memory_gib(self.device).items()},
         }
         for name, ret, per_step in zip(self.objective_names, out["episode_return"].tolist(),
                                        out["reward_per_step"].tolist()):
