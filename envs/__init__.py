@@ -17,6 +17,8 @@ def get_robot(name: str) -> ParametricRobot:
     """The built-in robot called `name`, or the robot that the file spec `path/to/robot.py:NAME`
     defines (imported and checked once per process); anything else is an error that lists the
     built-in robots and says how to load a file."""
+    if not isinstance(name, str):
+        raise TypeError(f"robot must be a str (a built-in robot's name or {SPEC_FORMAT}), got {type(name).__name__}")
     if is_robot_file(name):
         return load_robot_file(name)
     try:

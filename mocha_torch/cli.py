@@ -12,6 +12,16 @@ RESUME_OPTIONS = ("steps", "progress")
 VECTOR_OPTIONS = ("--design", "--tradeoff")
 
 
+def check_count(option: str, value: int, low: int = 1) -> None:
+    """Refuse a count (`low` 1) or a seed (`low` 0) outside `low..MAX_COUNT`, before any work."""
+    from mocha_torch.sim import MAX_COUNT
+
+    if value < low:
+        raise ValueError(f"{option} must be a {'positive' if low else 'non-negative'} integer, got {value}")
+    if value > MAX_COUNT:
+        raise ValueError(f"{option} {value} is too large: at most {MAX_COUNT}")
+
+
 def _parse_vector(text: str, name: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",")]
@@ -55,6 +65,13 @@ def _check_writable(directory: Path, option: str) -> None:
     except OSError as e:
         raise SystemExit(f"error: cannot write to {option} {directory} ({e.strerror or e}); "
                          f"choose a writable directory") from None
+
+
+def _check_output_file(path: str, option: str) -> None:
+    """Refuse an output file that is a folder, or whose folder cannot be written, before any work."""
+    if Path(path).is_dir():
+        raise SystemExit(f"error: {option} {path} is a folder; name a file (in it or elsewhere)")
+    _check_writable(Path(path).absolute().parent, option)
 
 
 def _add_config_options(parser: argparse.ArgumentParser) -> None:
@@ -183,30 +200,33 @@ def add_search_options(parser, cls) -> None:
 def search_config(args, cls, preset: str | None = None):
     """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
     for this machine), then the options `add_search_options` made that were given. Counts must
-    be positive; repeated options (`--constraint`) become tuples."""
+    be positive and seeds non-negative (`check_count`); repeated options (`--constraint`) become tuples."""
     import dataclasses
 
     from mocha_torch.search.presets import default_device, preset_config, preset_name
 
     given = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if getattr(args, f.name) is not None}
     for name, value in given.items():
+        for number in (v for v in (value if isinstance(value, list) else [value]) if isinstance(v, int)):
+            check_count(f"--{name.replace('_', '-')}", number, 0 if name in ("seed", "seeds") else 1)
         if isinstance(value, list):
             given[name] = tuple(value)
-        elif isinstance(value, int) and value < (0 if name == "seed" else 1):
-            raise ValueError(f"--{name.replace('_', '-')} must be a positive integer, got {value}")
     preset = preset or preset_name(getattr(args, "device", None) or default_device())
     return preset_config(cls, preset, **given)
 
 
 def _search_run(args, cls, first_option: str):
     """The run of `pareto` / `generalist` and its search config, with the budget chosen printed."""
+    from envs import get_robot
     from mocha_torch.runner.run import load_run
+    from mocha_torch.search.constraints import ConstraintSet
     from mocha_torch.search.presets import preset_name
 
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     preset = preset_name(run.device)
     cfg = search_config(args, cls, preset)
+    ConstraintSet(get_robot(run.config.robot), cfg.constraints)  # refuses an unreadable one before it is printed
     print(f"budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it", flush=True)
     return run, cfg
 
@@ -250,9 +270,8 @@ def cmd_evaluate(args) -> None:
     from mocha_torch.search.objective import PolicyReturns
 
     design, tradeoff = _parse_vector(args.design, "design"), _parse_vector(args.tradeoff, "tradeoff")
-    for name in ("trials", "steps"):
-        if getattr(args, name) < 1:
-            raise SystemExit(f"error: --{name} must be a positive integer, got {getattr(args, name)}")
+    for name, low in (("trials", 1), ("steps", 1), ("seed", 0)):
+        check_count(f"--{name}", getattr(args, name), low)
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     robot = get_robot(run.config.robot)
@@ -280,10 +299,11 @@ def _render_rollout(args):
         raise SystemExit("error: --from-set gives the design; leave out --design")
     if not args.from_set and (args.design is None or args.tradeoff is None):
         raise SystemExit("error: give --design and --tradeoff, or --from-set FILE --index I")
-    if args.steps is not None and args.steps < 1:
-        raise SystemExit(f"error: --steps must be a positive integer, got {args.steps}")
-    design = _parse_vector(args.design, "design") if args.design else None
-    tradeoff = _parse_vector(args.tradeoff, "tradeoff") if args.tradeoff else None
+    if args.steps is not None:
+        check_count("--steps", args.steps)
+    check_count("--seed", args.seed, 0)
+    design = _parse_vector(args.design, "design") if args.design is not None else None
+    tradeoff = _parse_vector(args.tradeoff, "tradeoff") if args.tradeoff is not None else None
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     if args.from_set:
@@ -313,9 +333,9 @@ def cmd_render(args) -> None:
     try:
         if args.output:  # checked before the rollout, which may take a while
             render.check_video_options(args.width, args.height, args.fps, args.output)
-            _check_writable(Path(args.output).absolute().parent, "-o")
+            _check_output_file(args.output, "-o")
         if args.save_trajectory:
-            _check_writable(Path(args.save_trajectory).absolute().parent, "--save-trajectory")
+            _check_output_file(args.save_trajectory, "--save-trajectory")
         traj = render.Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
         if args.save_trajectory:
             traj.save(args.save_trajectory)
@@ -333,11 +353,11 @@ def cmd_gallery(args) -> None:
     from mocha_torch import render
     from mocha_torch.plots import plot_gallery
 
-    if args.max < 1:
-        raise SystemExit(f"error: --max must be a positive integer, got {args.max}")
+    for name in ("max", "columns"):
+        check_count(f"--{name}", getattr(args, name))
     if Path(args.output).suffix.lower() != ".png":
-        raise SystemExit(f"error: the gallery is a picture: name it .png, not {args.output}")
-    _check_writable(Path(args.output).absolute().parent, "-o")
+        raise SystemExit(f"error: the gallery is a picture: name it .png, not -o {args.output!r}")
+    _check_output_file(args.output, "-o")
     robot, chosen = render.gallery_entries(args.set_file, args.max)
     try:
         images = render.design_stills([design_mjcf(robot, d) for d, _ in chosen], args.width, args.height)
@@ -369,7 +389,7 @@ def cmd_explore(args) -> None:
         page = build_page(args.run_dir, pictures=not args.no_pictures)
     except (NoSearchError, RuntimeError) as e:
         raise SystemExit(f"error: {e}") from None
-    _check_writable(output.absolute().parent, "-o")
+    _check_output_file(output, "-o")
     output.write_text(page)
     print(f"wrote {output} ({len(page) / 1e6:.1f} MB, {time.perf_counter() - start:.1f} s); open it in a browser")
 
@@ -491,6 +511,8 @@ def _keep_vector_values(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
+    if hasattr(sys.stdout, "reconfigure"):  # a file name that is not UTF-8 is printed escaped, not an error
+        sys.stdout.reconfigure(errors="backslashreplace")
     parser = build_parser()
     args, unknown = parser.parse_known_args(_keep_vector_values(sys.argv[1:] if argv is None else argv))
     if unknown:  # argparse alone would print the top-level usage and no hint
@@ -511,11 +533,21 @@ def main(argv: list[str] | None = None) -> None:
         else:
             {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate,
              "render": cmd_render, "gallery": cmd_gallery, "explore": cmd_explore}[args.command](args)
+    except SystemExit as e:
+        raise (_one_line(e.code) if isinstance(e.code, str) else e) from None
     except ValueError as e:  # bad input: one clear line, no traceback
-        raise SystemExit(f"error: {e}") from None
+        raise _one_line(f"error: {e}") from None
     except OSError as e:  # a file that cannot be read or written (permissions, a full disk)
-        raise SystemExit(f"error: {e.strerror or e}: {e.filename or ''}; check the path, its permissions "
-                         f"and the free disk space") from None
+        raise _one_line(f"error: {e.strerror or e}: {e.filename or ''}; check the path, its permissions "
+                        f"and the free disk space") from None
+    except MemoryError as e:  # sizes this machine cannot hold
+        raise _one_line(f"error: out of memory ({e or 'no detail'}); ask for less: fewer worlds, designs, "
+                        f"trade-offs, steps or frames") from None
+
+
+def _one_line(error: str) -> SystemExit:
+    """The exit of a refused command: its error on one line, a newline in a value it echoes shown as \\n."""
+    return SystemExit(error.replace("\n", "\\n"))
 
 
 if __name__ == "__main__":

@@ -9,6 +9,7 @@ import torch
 
 from envs import get_robot
 from envs.parametric import ParametricRobot, StepContext
+from mocha_torch.algorithm.sampling import as_float_tensor
 from mocha_torch.sim.design_fields import compile_designs
 from mocha_torch.sim.simulator import BatchedSimulator
 
@@ -46,6 +47,10 @@ class MochaEnv:
 
     def __init__(self, robot: ParametricRobot, num_worlds: int, device: str | torch.device = "cpu",
                  seed: int = 0, sim: SimConfig | None = None):
+        if not isinstance(seed, int) or isinstance(seed, bool) or not -(2**63) <= seed < 2**64:
+            raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {seed!r}.")
+        if sim is not None and not isinstance(sim, SimConfig):
+            raise TypeError(f"sim must be a SimConfig or None, got {type(sim).__name__}.")
         self.robot = robot
         self.device = resolve_device(device)
         self.cfg = sim or SimConfig()
@@ -105,7 +110,7 @@ class MochaEnv:
         Each distinct design is compiled once with C MuJoCo on the host and written into the
         batched model arrays; nothing is recompiled or re-captured on the device.
         """
-        d = torch.as_tensor(designs, dtype=torch.float32)
+        d = as_float_tensor(designs, "designs", "cpu")
         expected = (self.num_worlds, self.design_dim)
         if d.shape != expected:
             raise ValueError(f"designs must have shape {expected} (num_worlds, design_dim); got {tuple(d.shape)}.")
@@ -175,7 +180,7 @@ class MochaEnv:
         """Apply `actions [N, action_dim]` in [-1, 1] for one control step; `reset_noise`, if
         given, is this step's `reset_noise()` drawn ahead."""
         if self.cfg.check_inputs:
-            self._check_actions(actions)
+            self._check_inputs(actions, reset_noise)
         # drawn first, which keeps the generator's order: the physics draws nothing
         reset_noise = self.reset_noise() if reset_noise is None else reset_noise
         action = self.robot.action_transform(actions)
@@ -207,16 +212,24 @@ class MochaEnv:
         """Raise if any world dropped contacts or constraints (one host sync; call once per rollout)."""
         self.sim.check_overflow()
 
-    def _check_actions(self, actions: torch.Tensor) -> None:
-        expected = (self.num_worlds, self.action_dim)
-        if not isinstance(actions, torch.Tensor):
-            raise TypeError(f"actions must be a torch.Tensor of shape {expected}; got {type(actions).__name__}.")
-        if tuple(actions.shape) != expected:
-            raise ValueError(f"actions must have shape {expected} (num_worlds, action_dim); got {tuple(actions.shape)}.")
-        if actions.device != self.device:
-            raise ValueError(f"actions are on {actions.device} but the env is on {self.device}; move them with .to('{self.device}').")
-        if not bool(torch.isfinite(actions).all()):
-            raise ValueError("actions contain NaN or inf; check the policy's outputs (observation normaliser, exploding weights).")
+    def _check_inputs(self, actions: torch.Tensor, reset_noise: torch.Tensor | None) -> None:
+        self._check_tensor(actions, "actions", (self.num_worlds, self.action_dim), "(num_worlds, action_dim)",
+                           "check the policy's outputs (observation normaliser, exploding weights)")
+        if reset_noise is not None:
+            self._check_tensor(reset_noise, "reset_noise", self.reset_noise_shape, "(num_worlds, nq - 3)",
+                               "draw it with env.reset_noise()")
+
+    def _check_tensor(self, value, name: str, expected: tuple[int, ...], dims: str, fix: str) -> None:
+        if not isinstance(value, torch.Tensor):
+            raise TypeError(f"{name} must be a torch.Tensor of shape {expected}; got {type(value).__name__}.")
+        if tuple(value.shape) != expected:
+            raise ValueError(f"{name} must have shape {expected} {dims}; got {tuple(value.shape)}.")
+        if value.device != self.device:
+            raise ValueError(f"{name} are on {value.device} but the env is on {self.device}; move them with .to('{self.device}').")
+        if value.is_complex():
+            raise TypeError(f"{name} must be real numbers; got {value.dtype}.")
+        if not bool(torch.isfinite(value).all()):
+            raise ValueError(f"{name} contain NaN or inf; {fix}.")
 
 
 def resolve_device(device: str | torch.device) -> torch.device:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from mocha_torch.files import reading
+
 
 def pyplot():
     import matplotlib
@@ -131,20 +133,23 @@ def plot_run_comparison(histories: dict[str, Path], path: Path, kind: str = "eva
 def plot_history(history_path: Path, path: Path) -> Path:
     """Training curves from a run's history.jsonl: per-step rewards, and the hypervolume and
     spacing of both evaluation fronts (ours, `eval/`, and MOCHA's, `eval_mocha/`), against env steps."""
+    with reading(history_path, "fix or delete it; the run's checkpoint does not need it"):
+        rows = read_jsonl(history_path)
+        train = [r for r in rows if "charts/env_steps_per_s" in r]
+        steps = np.array([r["env_steps"] for r in train], dtype=np.float64)
+        rewards = {key.removeprefix("charts/reward_per_step_"): np.array([r[key] for r in train], dtype=np.float64)
+                   for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})}
+        evals = {label: np.array([[r["env_steps"], r[f"{kind}/hypervolume"], r[f"{kind}/spacing"]] for r in rows
+                                  if f"{kind}/hypervolume" in r], dtype=np.float64).reshape(-1, 3)
+                 for kind, (label, _) in EVAL_KINDS.items()}
     plt = pyplot()
-    rows = read_jsonl(history_path)
-    train = [r for r in rows if "charts/env_steps_per_s" in r]
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))
-    steps = [r["env_steps"] for r in train]
-    for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")}):
-        axes[0].plot(steps, [r[key] for r in train], label=key.removeprefix("charts/reward_per_step_"))
+    for name, values in rewards.items():
+        axes[0].plot(steps, values, label=name)
     axes[0].set_title("reward per step (shared terms included)"), axes[0].legend()
-    for kind, (label, _) in EVAL_KINDS.items():
-        evals = [r for r in rows if f"{kind}/hypervolume" in r]
-        if evals:
-            e_steps = [r["env_steps"] for r in evals]
-            axes[1].plot(e_steps, [r[f"{kind}/hypervolume"] for r in evals], marker="o", label=label)
-            axes[2].plot(e_steps, [r[f"{kind}/spacing"] for r in evals], marker="o", label=label)
+    for label, (e_steps, hypervolume, spacing) in ((label, e.T) for label, e in evals.items() if len(e)):
+        axes[1].plot(e_steps, hypervolume, marker="o", label=label)
+        axes[2].plot(e_steps, spacing, marker="o", label=label)
     for ax, what in ((axes[1], "hypervolume"), (axes[2], "spacing")):
         ax.set_title(f"evaluation fronts: {what}")
         if ax.lines:
@@ -161,7 +166,8 @@ def plot_gallery(images: list[np.ndarray], labels: list[str], path: Path, column
     columns = min(columns, len(images))
     rows = -(-len(images) // columns)
     height, width = images[0].shape[:2]
-    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.2 * rows * height / width + 0.3), squeeze=False)
+    aspect = min(max(height / width, 0.1), 10.0)  # pictures of extreme proportions are letterboxed: a figure of inches
+    fig, axes = plt.subplots(rows, columns, figsize=(3.2 * columns, 3.2 * rows * aspect + 0.3), squeeze=False)
     for ax in axes.flat:
         ax.axis("off")
     for ax, image, label in zip(axes.flat, images, labels):

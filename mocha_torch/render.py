@@ -25,7 +25,9 @@ import torch
 from envs import get_robot
 from envs.builder import design_mjcf
 from envs.parametric import ParametricRobot
+from mocha_torch.algorithm.sampling import check_tradeoffs
 from mocha_torch.env import MochaEnv
+from mocha_torch.files import read_text, reading
 from mocha_torch.runner.run import Run
 
 GL_BACKENDS = ("egl", "osmesa")
@@ -34,6 +36,10 @@ VIDEO_SUFFIXES = (".mp4", ".gif")
 SET_USAGE = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json"
 # Renders one tiny frame; run in a child process, which reads MUJOCO_GL at `import mujoco`.
 GL_PROBE = "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 8, 8).close()"
+MAX_FRAME_SIZE = 16384
+"""Largest frame width or height: the offscreen buffers of common OpenGL drivers (Mesa's too) stop there."""
+FPS_RANGE = (0.01, 1000.0)
+"""Frame rates of a video: a GIF frame lasts at most 655 s, and a faster rate only repeats states."""
 
 
 class RenderSetupError(RuntimeError):
@@ -114,7 +120,7 @@ def set_entries(path: str | Path) -> list[dict]:
     """The entries of a saved set: a Design Pareto front (`pareto/front.json`, one per `w*`) or
     the generalist and specialists (`generalist/generalist.json`)."""
     try:
-        saved = json.loads(Path(path).read_text())
+        saved = json.loads(read_text(path))
         entries = saved.get("front", saved.get("designs"))
     except (UnicodeDecodeError, json.JSONDecodeError, AttributeError):  # not text, not JSON, not an object
         entries = None
@@ -128,7 +134,7 @@ def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
     built-in robot whose design columns (`d_<link>`) the entries carry."""
     from envs import ROBOTS
 
-    named = json.loads(Path(path).read_text()).get("robot")
+    named = json.loads(read_text(path)).get("robot")
     if named is not None:
         return get_robot(named)
     for name in ROBOTS:
@@ -139,7 +145,10 @@ def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
 
 
 def entry_design(entry: dict, robot: ParametricRobot) -> np.ndarray:
-    return np.array([entry[f"d_{name}"] for name in robot.design_names])
+    design = np.array([entry[f"d_{name}"] for name in robot.design_names], dtype=np.float64)
+    if not np.all((design >= 0) & (design <= 1)):  # NaN too
+        raise ValueError(f"an entry's design {design.tolist()} lies outside [0, 1]")
+    return design
 
 
 def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.ndarray, np.ndarray | None]:
@@ -149,24 +158,31 @@ def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.
     if not 0 <= index < len(entries):
         raise ValueError(f"--index {index} is out of range: {path} holds {len(entries)} entries, "
                          f"choose 0..{len(entries) - 1}")
-    if set_robot(path, entries) is not robot:
+    with reading(path, SET_USAGE):
+        named = set_robot(path, entries)
+    if named is not robot:
         raise ValueError(f"{path} is not a set of {robot.name} designs; {SET_USAGE} of this run")
-    entry = entries[index]
-    tradeoff = [entry.get(f"w_tilde_{name}") for name in robot.objective_names]
-    return entry_design(entry, robot), None if None in tradeoff else np.array(tradeoff)
+    with reading(path, SET_USAGE):
+        entry = entries[index]
+        tradeoff = [entry.get(f"w_tilde_{name}") for name in robot.objective_names]
+        if None in tradeoff:
+            return entry_design(entry, robot), None
+        check_tradeoffs(torch.tensor([tradeoff], dtype=torch.float64), robot.n_obj)
+        return entry_design(entry, robot), np.array(tradeoff, dtype=np.float64)
 
 
 def gallery_entries(path: str | Path, limit: int) -> tuple[ParametricRobot, list[tuple[np.ndarray, str]]]:
     """Up to `limit` distinct designs of a saved set with a label each: the generalist file's
     labels, or a front's `w*` (of the first entry with that design), evenly spaced along the front."""
     entries = set_entries(path)
-    robot = set_robot(path, entries)
     distinct: dict[tuple, str] = {}
-    for entry in entries:
-        key = tuple(entry_design(entry, robot))
-        if key not in distinct:
-            distinct[key] = entry.get("label") or "w* = (" + ", ".join(
-                f"{entry[f'w_star_{name}']:.2f}" for name in robot.objective_names) + ")"
+    with reading(path, SET_USAGE):
+        robot = set_robot(path, entries)
+        for entry in entries:
+            key = tuple(entry_design(entry, robot))
+            if key not in distinct:
+                distinct[key] = entry.get("label") or "w* = (" + ", ".join(
+                    f"{entry[f'w_star_{name}']:.2f}" for name in robot.objective_names) + ")"
     chosen = list(distinct.items())
     if len(chosen) > limit:
         chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, limit).round().astype(int)]
@@ -248,7 +264,7 @@ def render_trajectory(traj: Trajectory, width: int = 640, height: int = 480, cam
     check_video_options(width, height, fps)
     use_gl_backend()
     model = scene_model(traj.mjcf, width, height)
-    if camera is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+    if camera is not None and camera not in {model.camera(i).name for i in range(model.ncam)}:
         raise ValueError(f"the {traj.robot} model has no camera {camera!r}; use side, or none for the tracking camera")
     size = robot_size(model, traj.qpos[0])
     view = camera or tracking_camera(model, size)
@@ -292,8 +308,10 @@ def _renderer(model: mujoco.MjModel, size: float, height: int, width: int) -> mu
 
 def check_video_options(width: int, height: int, fps: float, path: str | Path | None = None) -> None:
     """Refuse a frame size, frame rate or video file that cannot be written, before any work."""
-    if width < 1 or height < 1 or not fps > 0:
-        raise ValueError(f"--width, --height and --fps must be positive; got {width}, {height}, {fps}")
+    if not (1 <= width <= MAX_FRAME_SIZE and 1 <= height <= MAX_FRAME_SIZE):
+        raise ValueError(f"--width and --height must be 1 to {MAX_FRAME_SIZE} pixels; got {width}x{height}")
+    if not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
+        raise ValueError(f"--fps must be {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g} frames per second; got {fps}")
     if path is None:
         return
     suffix = Path(path).suffix.lower()

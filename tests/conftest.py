@@ -27,3 +27,37 @@ def one_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def kept_threads():
+    """Torch's thread count, restored after the module: a trainer sets its config's cpu_threads."""
+    import torch
+
+    threads = torch.get_num_threads()
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def tiny_run_dir(tmp_path_factory):
+    """A real (tiny) cheetah run of one iteration (tiny_run.py), shared: tests that write copy it."""
+    from tiny_run import train_tiny
+
+    return train_tiny(tmp_path_factory.mktemp("tiny") / "run")
+
+
+@pytest.fixture(scope="session")
+def tiny_searched_run_dir(tiny_run_dir, tmp_path_factory):
+    """A copy of `tiny_run_dir` with a tiny Design Pareto front (pareto/)."""
+    import contextlib
+    import io
+    import shutil
+
+    from mocha_torch.cli import main
+
+    path = tmp_path_factory.mktemp("searched") / "run"
+    shutil.copytree(tiny_run_dir, path)
+    with contextlib.redirect_stdout(io.StringIO()):
+        main(["pareto", str(path), "--pop-size", "3", "--generations", "1", "--eval-points", "3", "--steps", "2"])
+    return path

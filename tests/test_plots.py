@@ -5,9 +5,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from mocha_torch.plots import plot_run_comparison, pyplot, read_history
+from mocha_torch.plots import plot_gallery, plot_run_comparison, pyplot, read_history
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -143,3 +144,12 @@ def test_throughput_plot_draws_each_stage_of_each_variant(tmp_path):
                                             "cheetah (d) training, MDH (H100): 4096 worlds 2e+05",
                                             "cheetah (d) training, MDH, bf16 (H100): 16384 worlds 5e+05"]
     assert (tmp_path / "t.png").stat().st_size > 1000
+
+
+def test_a_gallery_of_pictures_of_extreme_proportions_stays_small(tmp_path):
+    """A 1 x 1000 pixel picture is letterboxed: the figure's height was 3.2 inches per unit of
+    aspect ratio (a 640 x 320,030 pixel PNG here)."""
+    from PIL import Image
+
+    path = plot_gallery([np.zeros((1000, 1, 3), dtype=np.uint8)] * 2, ["a", "b"], tmp_path / "g.png")
+    assert max(Image.open(path).size) <= 6400

@@ -9,7 +9,6 @@ and is a row of docs/reliability.md. Regenerate the document's tables after edit
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import random
@@ -35,21 +34,13 @@ import mocha_torch as mt  # noqa: E402
 from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
+from mocha_torch.env import SimConfig  # noqa: E402
 from mocha_torch.runner.config import build_config  # noqa: E402
+from tiny_run import D6, TINY_OPTIONS, TINY_STEPS, W3, one_entry_front, snapshot, tiny_config  # noqa: E402
 from toy_env import SMALL_RECIPE, ToyEnv  # noqa: E402
 
 DOC = Path(__file__).parent.parent / "docs" / "reliability.md"
 NO_GPU = not torch.cuda.is_available()
-
-# The smallest real training run: 2 designs x 4 trade-offs x 2 trials = 16 cheetah worlds,
-# 8 steps each per iteration (128 env steps), networks of a few thousand parameters.
-TINY = {"designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "network.encoder_hidden": (16, 16),
-        "network.embedding_dim": 8, "network.base_hidden": (16, 16), "ppo.minibatches": 2}
-TINY_STEPS = 2 * 4 * 2 * 8
-TINY_OPTIONS = ["--preset", "cpu", "--checkpoint-every", "1", "--eval-every", "0", "--progress", "false",
-                *(a for k, v in TINY.items() for a in (f"--{k.replace('_', '-')}",
-                                                       ",".join(map(str, v)) if isinstance(v, tuple) else str(v)))]
-
 
 # --- the bad-input table -------------------------------------------------------------------
 
@@ -75,15 +66,23 @@ class Case:
     """Only meaningful where torch sees no GPU (skipped elsewhere)."""
     gap: str | None = None
     """Not fixed yet: where the fix belongs. The test is a strict xfail until then."""
+    fuzzed: bool = False
+    """Found by the fuzzing tests (tests/test_fuzz_*.py) before it was fixed."""
 
 
 def cli(boundary: str, command: str, error: str, problem: str, fix: str, **kw) -> Case:
     shown = "mocha-torch " + command.replace("{run}", "RUN_DIR").replace("{tmp}", "TMP")
+    shown = shown.encode("utf-8", "backslashreplace").decode()  # a byte that is not UTF-8 as \udcff
     return Case(boundary, shown, error, problem, fix, shlex.split(command), **kw)
 
 
 def api(boundary: str, shown: str, error: str, problem: str, fix: str, call: Callable, **kw) -> Case:
     return Case(boundary, shown, error, problem, fix, call, **kw)
+
+
+def _run_config(fx) -> bytes:
+    """RUN_DIR/config.json"""
+    return (fx.run_dir / "config.json").read_bytes()
 
 
 def _checkpoint_bytes(fx) -> bytes:
@@ -122,20 +121,26 @@ CORRUPT: dict[str, tuple[str, Any, str, str]] = {
                "use the mocha-torch version that wrote it"),
     "no-config": ("a checkpoint without its config", _edited_checkpoint(lambda s: s.pop("config")),
                   "without its training config", "resume from an earlier checkpoint_<iteration>.pt"),
+    "no-dims": ("a checkpoint without its dims", _edited_checkpoint(lambda s: s.pop("dims")),
+                "is damaged: its 'dims' is NoneType, not dict", "resume from an earlier checkpoint_<iteration>.pt"),
+    "nan-weight": ("NaN in an actor weight", _edited_checkpoint(lambda s: s["ppo"]["actor"]["encoder.0.weight"].fill_(
+        float("nan"))), "is damaged: ppo.actor.encoder.0.weight holds NaN or inf", "or start a new run"),
+    "bad-config": ("a config with tf32 = 'x'", _edited_checkpoint(lambda s: s["config"].update(tf32="x")),
+                   "holds a training config that is not valid (config field 'tf32' expects true or false",
+                   "resume from an earlier checkpoint_<iteration>.pt"),
 }
+"""Checkpoints that `load_checkpoint` refuses."""
+DAMAGED_ENTRIES: dict[str, tuple[str, Any, str, str]] = {
+    "weight-shape": ("an actor weight of another shape", _edited_checkpoint(
+        lambda s: s["ppo"]["actor"].update({"encoder.0.weight": torch.zeros(3)})),
+        "is damaged (RuntimeError: Error(s) in loading state_dict for", "resume from an earlier checkpoint"),
+    "no-moment": ("an Adam moment removed", _edited_checkpoint(
+        lambda s: s["ppo"]["optimizer"]["state"][0].pop("exp_avg_sq")),
+        "is damaged (KeyError: 'exp_avg_sq')", "resume from an earlier checkpoint"),
+}
+"""Checkpoints whose entries do not fit what their config builds: refused when loaded into it."""
 
-D6, W3 = "0.5,0.5,0.5,0.5,0.5,0.5", "0.2,0.3,0.5"
 T, E, V = "CLI train", "CLI evaluate", "CLI render, gallery"
-
-
-def _one_entry_front() -> str:
-    """A saved Design Pareto front (pareto/front.json) with one cheetah entry."""
-    from envs import get_robot
-    from mocha_torch.search.design_front import design_columns
-
-    robot = get_robot("cheetah")
-    entry = design_columns(robot, np.full(6, 0.5)) | {f"w_tilde_{n}": 1 / 3 for n in robot.objective_names}
-    return json.dumps({"objectives": robot.objective_names, "front": [entry]})
 
 
 CASES: list[Case] = [
@@ -184,6 +189,19 @@ CASES: list[Case] = [
     cli(T, "train cheetah --epoch-iterations -1", "exit 1",
         "epoch_iterations must be >= 0 (0: one full episode per epoch), got -1",
         "must be >= 0 (0: one full episode per epoch)"),
+    cli(T, "train cheetah --seed 18446744073709551616", "exit 1",
+        "seed 18446744073709551616 is out of range: at most 2147483647", "sizes and seeds are 32-bit", fuzzed=True),
+    cli(T, "train cheetah --cpu-threads 1099511627776", "exit 1", "cpu_threads 1099511627776 is out of range",
+        "at most 2147483647", fuzzed=True),
+    cli(T, "train cheetah --designs 100000 --tradeoffs 100000", "exit 1",
+        "designs * tradeoffs * trials = 40000000000 worlds is too many", "MuJoCo Warp counts worlds in 32 bits",
+        fuzzed=True),
+    cli(T, "train cheetah --ppo.entropy-coef nan", "exit 1", "ppo.entropy_coef must be a finite number",
+        "the networks compute in float32), got nan", fuzzed=True),
+    cli(T, "train cheetah --ppo.clip 3.4028234663852886e+38", "exit 1",
+        "ppo.clip must be in (0, 1], got 3.4028234663852886e+38", "must be in (0, 1]", fuzzed=True),
+    cli(T, "train cheetah --ppo.adam-eps -1", "exit 1", "ppo.adam_eps must be >= 0, got -1.0", "must be >= 0",
+        fuzzed=True),
     # --- train --config FILE -----------------------------------------------------------------
     cli("config file", "train cheetah --config {tmp}/missing.json", "exit 1", "does not exist",
         "check the path given to --config"),
@@ -212,6 +230,8 @@ CASES: list[Case] = [
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
         "the config file is for robot 'walker' but the command line asks for 'cheetah'",
         'drop "robot" from the file or train walker', files={"c.json": '{"robot": "walker"}'}),
+    cli("config file", "train cheetah --config /dev/zero", "exit 1", "/dev/zero holds more than 64 MiB",
+        "check the path", fuzzed=True),
     # --- run directories ---------------------------------------------------------------------
     cli("run directory", "train cheetah --run-dir {run}", "exit 1", "already holds a run",
         "continue it with --resume"),
@@ -236,6 +256,10 @@ CASES: list[Case] = [
         "ppo.cuda_graph needs a GPU", "leave it off on the CPU"),
     cli(T, "train cheetah --device cpu --collect-cuda-graph true --run-dir {tmp}/r", "exit 1",
         "collect_cuda_graph needs a GPU", "leave it off on the CPU"),
+    cli("run directory", "train cheetah --resume {run} --epoch-iterations '\n'", "exit 1",
+        "not --epoch-iterations \\n (the run has 69)", "give the run's own values", fuzzed=True),
+    *(cli("run directory", "train cheetah --resume {tmp}/run", "exit 1", problem, fix,
+          files={"run/checkpoint.pt": make}, fuzzed=True) for what, make, problem, fix in DAMAGED_ENTRIES.values()),
     # --- mocha-torch pareto / generalist -----------------------------------------------------
     cli("CLI pareto, generalist", "pareto {run} --pop-size 0", "exit 1", "--pop-size must be a positive integer, got 0",
         "must be a positive integer"),
@@ -266,11 +290,19 @@ CASES: list[Case] = [
         "fails most", "loosen or drop it"),
     cli("CLI pareto, generalist", "generalist {run} --constraint 'mass >= 100'", "exit 1",
         "no design satisfies every constraint", "'mass >= 100' fails most (100.0% of them"),
+    cli("CLI pareto, generalist", "pareto {run} --pop-size 9223372036854775808", "exit 1",
+        "--pop-size 9223372036854775808 is too large: at most 2147483647", "at most 2147483647", fuzzed=True),
+    cli("CLI pareto, generalist", "pareto {run} --seeds 0 -1", "exit 1",
+        "--seeds must be a non-negative integer, got -1", "must be a non-negative integer", fuzzed=True),
+    cli("CLI pareto, generalist", f"pareto {{run}} --constraint 'bthigh <= 1{'0' * 309}'", "exit 1",
+        "the number 10000000000000000000... is too large", "write one inequality such as", fuzzed=True),
+    cli("CLI pareto, generalist", "generalist {run} --constraint '\udcff <= 1'", "exit 1",
+        "it holds a NUL byte or characters that are not UTF-8", "write one inequality such as", fuzzed=True),
     # --- mocha-torch render / gallery --------------------------------------------------------
     cli(V, f"render {{run}} --design {D6} --tradeoff 1,1,0 -o {{tmp}}/x.mp4", "exit 1",
         "trade-offs are off the simplex: rows must sum to 1", "renormalise"),
     cli(V, "render {run} --from-set {tmp}/front.json --index 5 -o {tmp}/x.mp4", "exit 1",
-        "--index 5 is out of range: ", "choose 0..0", files={"front.json": _one_entry_front()}),
+        "--index 5 is out of range: ", "choose 0..0", files={"front.json": one_entry_front()}),
     cli(V, f"render {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/x.avi", "exit 1", "cannot write a video to",
         "name it .mp4 or .gif"),
     cli(V, "render --trajectory {tmp}/t.npz -o {tmp}/x.mp4", "exit 1", "is not a trajectory of mocha-torch render",
@@ -278,7 +310,33 @@ CASES: list[Case] = [
     cli(V, "gallery {tmp}/summary.json -o {tmp}/g.png", "exit 1", "is not a saved set of designs",
         "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json", files={"summary.json": '{"a": 1}'}),
     cli(V, "gallery {tmp}/front.json -o {tmp}/g.jpg", "exit 1", "the gallery is a picture", "name it .png",
-        files={"front.json": _one_entry_front()}),
+        files={"front.json": one_entry_front()}),
+    cli(V, f"render {{run}} --design '' --tradeoff {W3} -o {{tmp}}/x.gif", "exit 1",
+        "--design must be comma-separated numbers", "e.g. 0.1,0.2,0.3,0.4,0.5,0.6", fuzzed=True),
+    cli(V, f"render {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/x.gif --width 100000", "exit 1",
+        "--width and --height must be 1 to 16384 pixels; got 100000x480", "1 to 16384 pixels", fuzzed=True),
+    cli(V, f"render {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/x.gif --fps inf", "exit 1",
+        "--fps must be 0.01 to 1000 frames per second; got inf", "0.01 to 1000", fuzzed=True),
+    cli(V, f"render {{run}} --design {D6} --tradeoff {W3} --steps 1 -o {{tmp}}/x.gif --width 16 --height 16 "
+        f"--camera '\udcff'", "exit 1", "the cheetah model has no camera", "use side, or none for the tracking camera",
+        fuzzed=True),
+    cli(V, f"render {{run}} --design {D6} --tradeoff {W3} --no-video --save-trajectory {{tmp}}", "exit 1",
+        "is a folder", "name a file (in it or elsewhere)", fuzzed=True),
+    cli(V, "render {run} --from-set {tmp}/front.json --index 0 -o {tmp}/x.gif", "exit 1",
+        "is damaged or not what mocha-torch writes there (KeyError: 'd_fshin')",
+        "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json",
+        files={"front.json": '{"robot": "cheetah", "front": [{"d_fthigh": 0.5}]}'}, fuzzed=True),
+    cli(V, "gallery {tmp}/front.json -o {tmp}/g.png", "exit 1", "lies outside [0, 1]",
+        "take RUN_DIR/pareto/front.json", files={"front.json": one_entry_front().replace('"d_fthigh": 0.5',
+                                                                                        '"d_fthigh": NaN')},
+        fuzzed=True),
+    cli(V, "gallery /dev/full -o {tmp}/g.png", "exit 1", "/dev/full holds more than 64 MiB", "check the path",
+        fuzzed=True),
+    cli(V, "gallery {tmp}/front.json -o ''", "exit 1", "the gallery is a picture", "name it .png, not -o ''",
+        files={"front.json": one_entry_front()}, fuzzed=True),
+    cli(V, "gallery {tmp}/front.json -o {tmp}/g.png --columns 0", "exit 1",
+        "--columns must be a positive integer, got 0", "must be a positive integer",
+        files={"front.json": one_entry_front()}, fuzzed=True),
     # --- mocha-torch evaluate ----------------------------------------------------------------
     cli(E, f"evaluate {{run}} --design 0.5,0.5 --tradeoff {W3}", "exit 1",
         "designs have wrong width: expected shape [..., 6], got (1, 2)", "one coordinate per design dimension"),
@@ -300,6 +358,10 @@ CASES: list[Case] = [
         "--trials must be a positive integer, got 0", "must be a positive integer"),
     cli(E, f"evaluate {{run}} --design {D6} --tradeoff {W3} --steps 0", "exit 1",
         "--steps must be a positive integer, got 0", "must be a positive integer"),
+    cli(E, f"evaluate {{run}} --design {D6} --tradeoff {W3} --trials 2147483648", "exit 1",
+        "--trials 2147483648 is too large: at most 2147483647", "at most 2147483647", fuzzed=True),
+    cli(E, f"evaluate {{run}} --design {D6} --tradeoff {W3} --seed 18446744073709551616", "exit 1",
+        "--seed 18446744073709551616 is too large", "at most 2147483647", fuzzed=True),
     # --- mocha-torch export-design -----------------------------------------------------------
     cli("CLI export-design", "export-design ant --design 0.5", "exit 2", "unknown robot 'ant'",
         "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
@@ -309,6 +371,15 @@ CASES: list[Case] = [
         "clip it to [0, 1] (d = 1/3 is the original robot)"),
     cli("CLI export-design", f"export-design cheetah --design {D6} -o {{tmp}}/missing/x.xml", "exit 1",
         "cannot write -o", "check that its folder exists and is writable"),
+    # --- mocha-torch explore ----------------------------------------------------------------
+    cli("CLI explore", "explore {tmp}/run -o {tmp}/e.html --no-pictures", "exit 1",
+        "config.json is damaged or not what mocha-torch writes there (TypeError: list indices",
+        "writes it again from checkpoint.pt", files={"run/config.json": "[]"}, fuzzed=True),
+    cli("CLI explore", "explore {tmp}/run -o {tmp}/e.html --no-pictures", "exit 1",
+        "front.csv is damaged or not what mocha-torch writes there (KeyError: 'return_run')",
+        "search the run again with `mocha-torch pareto RUN_DIR`",
+        files={"run/config.json": _run_config,
+               "run/pareto/front.csv": "w_tilde_run\n0.5\n"}, fuzzed=True),
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),
@@ -373,10 +444,39 @@ CASES: list[Case] = [
         lambda fx: fx.run.policy([0.2, 0.3, 0.5], [0.5] * 6)(torch.zeros(3, 5))),
     api("Python API", 'mt.load_run("TMP/missing")', "CheckpointError", "no checkpoint at", "train first",
         lambda fx: mt.load_run(fx.tmp / "missing")),
+    api("Python API", 'mt.make_env("cheetah", 2, seed=2**64)', "ValueError",
+        "seed must be an integer in [-2**63, 2**64)", "a torch generator's seed",
+        lambda fx: mt.make_env("cheetah", 2, seed=2**64), fuzzed=True),
+    api("Python API", 'mt.make_env("cheetah", 2**31)', "ValueError", "num_worlds=2147483648 worlds of",
+        "use fewer worlds", lambda fx: mt.make_env("cheetah", 2**31), fuzzed=True),
+    api("Python API", 'mt.make_env(None, 2)', "TypeError", "robot must be a str", "got NoneType",
+        lambda fx: mt.make_env(None, 2), fuzzed=True),
+    api("Python API", 'mt.make_env("cheetah", 2, sim="x")', "TypeError", "sim must be a SimConfig or None, got str",
+        "a SimConfig", lambda fx: mt.make_env("cheetah", 2, sim="x"), fuzzed=True),
+    api("Python API", 'mt.make_env("cheetah", 2, sim=SimConfig(nconmax=2.5))', "ValueError",
+        "SimConfig.nconmax must be None or a positive integer, got 2.5", "a positive integer",
+        lambda fx: mt.make_env("cheetah", 2, sim=SimConfig(nconmax=2.5)), fuzzed=True),
+    api("Python API", 'env.set_designs(torch.zeros(2, 6, device="meta"))', "TypeError",
+        "designs must be numbers (a tensor, array or list of one shape); got Tensor", "Cannot copy out of meta tensor",
+        lambda fx: fx.env.set_designs(torch.zeros(2, 6, device="meta")), fuzzed=True),
+    api("Python API", "env.set_designs([[0.5] * 6, [None] * 6])", "TypeError", "designs must be numbers",
+        "got list", lambda fx: fx.env.set_designs([[0.5] * 6, [None] * 6]), fuzzed=True),
+    api("Python API", "env.step(torch.zeros(2, 6), reset_noise=torch.zeros(3))", "ValueError",
+        "reset_noise must have shape (2, 6) (num_worlds, nq - 3); got (3,)", "must have shape (2, 6)",
+        lambda fx: fx.env.step(torch.zeros(2, 6), reset_noise=torch.zeros(3)), fuzzed=True),
+    api("Python API", "env.step(torch.zeros(2, 6, dtype=torch.complex64))", "TypeError",
+        "actions must be real numbers; got torch.complex64", "real numbers",
+        lambda fx: fx.env.step(torch.zeros(2, 6, dtype=torch.complex64)), fuzzed=True),
+    api("Python API", "mt.load_run(RUN_DIR).policy(w, [None] * 6)", "TypeError", "design must be numbers",
+        "a tensor, array or list of one shape", lambda fx: fx.run.policy([0.2, 0.3, 0.5], [None] * 6), fuzzed=True),
+    api("Python API", 'mt.load_run(RUN_DIR).policy(w, d)(torch.zeros(3, 17, device="meta"))', "TypeError",
+        "obs must be numbers", "Cannot copy out of meta tensor",
+        lambda fx: fx.run.policy([0.2, 0.3, 0.5], [0.5] * 6)(torch.zeros(3, 17, device="meta")), fuzzed=True),
     # --- checkpoint files --------------------------------------------------------------------
     *(api("checkpoint file", f"load_checkpoint(FILE): {what}", "CheckpointError", problem, fix,
-          lambda fx: load_checkpoint(fx.tmp / "checkpoint.pt"), files={"checkpoint.pt": make})
-      for what, make, problem, fix in CORRUPT.values()),
+          lambda fx: load_checkpoint(fx.tmp / "checkpoint.pt"), files={"checkpoint.pt": make},
+          fuzzed=kind in ("no-dims", "nan-weight", "bad-config"))
+      for kind, (what, make, problem, fix) in CORRUPT.items()),
     api("checkpoint file", 'load_checkpoint(RUN_DIR/checkpoint.pt, robot="walker") of a cheetah run',
         "CheckpointError", "was trained with robot='cheetah', not 'walker'",
         "use a checkpoint trained with robot='walker', or load this one with robot='cheetah'",
@@ -384,6 +484,9 @@ CASES: list[Case] = [
     api("checkpoint file", 'load_checkpoint(RUN_DIR/checkpoint.pt, arch="mlp") of an mdh run', "CheckpointError",
         "was trained with arch='mdh', not 'mlp'", "use a checkpoint trained with arch='mlp'",
         lambda fx: load_checkpoint(fx.run_dir / "checkpoint.pt", arch="mlp")),
+    api("checkpoint file", f"mt.load_run(TMP): {DAMAGED_ENTRIES['weight-shape'][0]}", "CheckpointError",
+        *DAMAGED_ENTRIES["weight-shape"][2:], lambda fx: mt.load_run(fx.tmp),
+        files={"checkpoint.pt": DAMAGED_ENTRIES["weight-shape"][1]}, fuzzed=True),
 ]
 
 
@@ -409,17 +512,9 @@ def one_thread():
     torch.set_num_threads(threads)  # the Trainer sets cpu_threads
 
 
-def tiny_config(**overrides) -> Any:
-    return build_config({**SMALL_RECIPE, "robot": "cheetah", "device": "cpu", "steps": TINY_STEPS, "eval_every": 0,
-                         "progress": False, "checkpoint_every": 1, **TINY, **overrides})
-
-
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory) -> Path:
-    """A real (tiny) cheetah run of one iteration."""
-    path = tmp_path_factory.mktemp("reliability") / "run"
-    Trainer(tiny_config(), path).run()
-    return path
+def run_dir(tiny_run_dir) -> Path:
+    return tiny_run_dir
 
 
 @pytest.fixture(scope="module")
@@ -475,12 +570,7 @@ def test_bad_input_gets_a_clear_error(case, fx, capsys, monkeypatch):
     assert "Traceback" not in message
 
 
-def _snapshot(folder: Path) -> dict[str, str]:
-    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.rglob("*")) if p.is_file()}
-
-
-@pytest.mark.parametrize("kind", [*CORRUPT, "other-robot"])
+@pytest.mark.parametrize("kind", [*CORRUPT, *DAMAGED_ENTRIES, "other-robot"])
 def test_resume_refuses_a_bad_checkpoint_and_changes_nothing(kind, fx):
     """`train --resume` on a run whose checkpoint is refused exits cleanly; every file is untouched."""
     run = fx.tmp / "run"
@@ -489,13 +579,13 @@ def test_resume_refuses_a_bad_checkpoint_and_changes_nothing(kind, fx):
     if kind == "other-robot":
         robot, problem = "walker", "is a cheetah run, not walker"
     else:
-        what, make, problem, _ = CORRUPT[kind]
+        what, make, problem, _ = {**CORRUPT, **DAMAGED_ENTRIES}[kind]
         (run / "checkpoint.pt").write_bytes(make(fx) if callable(make) else make)
-    before = _snapshot(run)
+    before = snapshot(run)
     with pytest.raises(SystemExit) as info:
         main(["train", robot, "--resume", str(run), "--steps", str(10 * TINY_STEPS)])
     assert isinstance(info.value.code, str) and info.value.code.startswith("error: ") and problem in info.value.code
-    assert _snapshot(run) == before
+    assert snapshot(run) == before
 
 
 def test_resume_accepts_options_that_repeat_the_runs_own_values(fx):
@@ -507,6 +597,37 @@ def test_resume_accepts_options_that_repeat_the_runs_own_values(fx):
     main(["train", "cheetah", "--resume", str(run), "--device", "cpu", "--designs", "2", "--ppo.clip", "0.1",
           "--steps", str((iteration + 1) * TINY_STEPS), "--progress", "false"])
     assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
+
+
+def test_resume_of_a_run_with_a_damaged_history_trains_and_warns(fx, capsys):
+    """A damaged history.jsonl costs the run its curves.png, not its training: the resumed run
+    trains, writes its checkpoint and says why there are no curves."""
+    run = fx.tmp / "run"
+    shutil.copytree(fx.run_dir, run)
+    (run / "history.jsonl").write_text('{"env_steps": "many", "charts/env_steps_per_s": 1}\n')
+    main(["train", "cheetah", "--resume", str(run), "--steps", str(2 * TINY_STEPS), "--progress", "false"])
+    assert load_checkpoint(run / "checkpoint.pt")["iteration"] == 2
+    assert "warning: curves.png not drawn: " in capsys.readouterr().out
+
+
+def test_out_of_memory_is_one_clear_line(monkeypatch):
+    def allocate(args):
+        raise MemoryError("Unable to allocate 48.0 GiB for an array with shape (2147483644, 3)")
+
+    monkeypatch.setattr("mocha_torch.cli.cmd_export_design", allocate)
+    with pytest.raises(SystemExit) as info:
+        main(["export-design", "cheetah", "--design", D6])
+    assert info.value.code == ("error: out of memory (Unable to allocate 48.0 GiB for an array with shape "
+                               "(2147483644, 3)); ask for less: fewer worlds, designs, trade-offs, steps or frames")
+
+
+def test_a_file_name_that_is_not_utf8_is_printed_escaped(tmp_path, capsys):
+    """A name of bytes that are not UTF-8 (argv holds them as surrogates) is written and printed as
+    \\udcff, where a strict UTF-8 stdout would have failed after writing the file."""
+    out = tmp_path / "\udcff.xml"
+    main(["export-design", "cheetah", "--design", D6, "-o", str(out)])
+    assert out.is_file() and "wrote " in capsys.readouterr().out
+    assert sys.stdout.errors == "backslashreplace"
 
 
 def test_readme_python_api_load_run_exists():
@@ -758,15 +879,15 @@ START, END = "<!-- cases:start (generated by tests/test_reliability.py) -->", "<
 
 
 def _cell(text: str) -> str:
-    return "`" + text.replace("|", "\\|").replace("`", "'") + "`"
+    return "`" + text.replace("|", "\\|").replace("`", "'").replace("\n", "\\n") + "`"
 
 
 def _describe(content: Any) -> str:
     """A file of a case, as the table shows it."""
     if isinstance(content, str):
         return _cell(content)
-    named = [what for what, make, *_ in CORRUPT.values() if make is content]
-    return named[0] if named else "binary bytes"
+    named = [what for what, make, *_ in (*CORRUPT.values(), *DAMAGED_ENTRIES.values()) if make is content]
+    return named[0] if named else content.__doc__ if callable(content) and content.__doc__ else "binary bytes"
 
 
 def markdown_tables() -> str:
@@ -778,7 +899,8 @@ def markdown_tables() -> str:
         for c in (c for c in CASES if c.boundary == boundary):
             shown = c.files if isinstance(c.call, list) else {}  # an API row's input already says it
             files = "".join(f"<br>TMP/{n} = {_describe(v)}" for n, v in shown.items())
-            status = "open: " + c.gap.split(":")[0] if c.gap else ("no-GPU machines" if c.gpu_less else "tested")
+            status = ("open: " + c.gap.split(":")[0] if c.gap else "no-GPU machines" if c.gpu_less
+                      else "tested, found by fuzzing" if c.fuzzed else "tested")
             out.append(f"| {_cell(c.input)}{files} | {c.error} | {_cell(c.problem)} | {_cell(c.fix)} | {status} |")
         out.append("")
     return "\n".join(out).rstrip() + "\n"

@@ -7,6 +7,7 @@ with gradients, once per minibatch in the update (``PPOConfig.minibatch_mode``).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any, Callable, NamedTuple, Sequence
 
@@ -457,7 +458,9 @@ class MOPPO:
         # capturable and fused follow this run's config, not the saved run's: a graph needs Adam's
         # step count on the device, an eager step on the CPU wants it off.
         saved, mine = state["optimizer"], {"capturable": self.cfg.cuda_graph, "fused": self.cfg.fused_adam}
-        self.optimizer.load_state_dict({**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]})
+        saved = {**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]}
+        _step_a_copy(saved, self.params)
+        self.optimizer.load_state_dict(saved)
         self.generator.set_state(state["generator"])
         self._rollout_params = None
         self._graph = None  # it holds the optimiser's old state tensors
@@ -528,3 +531,14 @@ class _GraphedStep:
         self.noise.copy_(noise)
         self.graph.replay()
         return self.metrics.clone()
+
+
+def _step_a_copy(optimizer_state: dict[str, Any], params) -> None:
+    """One zero-gradient Adam step of copies of `params` from `optimizer_state`: a damaged state
+    (moments of other shapes, missing entries) fails here, when it is loaded, not in an update."""
+    copies = [p.detach().clone().requires_grad_() for p in params]
+    trial = torch.optim.Adam(copies)
+    trial.load_state_dict(copy.deepcopy(optimizer_state))  # the step changes the moments in place
+    for p in copies:
+        p.grad = torch.zeros_like(p)
+    trial.step()

@@ -13,6 +13,16 @@ SIMPLEX_ATOL = 1e-5
 """How far a trade-off's sum may stray from 1 and still count as on the simplex."""
 
 
+def as_float_tensor(value, name: str, device) -> Tensor:
+    """`value` (a tensor, array or nested list of numbers) as a float32 tensor on `device`; a
+    TypeError naming `name` for anything else (text, None, ragged lists, a tensor without data)."""
+    try:
+        return torch.as_tensor(value, dtype=torch.float32, device=device)
+    except (TypeError, ValueError, RuntimeError, NotImplementedError) as e:
+        raise TypeError(f"{name} must be numbers (a tensor, array or list of one shape); got "
+                        f"{type(value).__name__} ({str(e)[:100]})") from None
+
+
 def sample_tradeoffs(
     K: int, n_obj: int, generator: torch.Generator, dtype: torch.dtype = torch.float32
 ) -> Tensor:

@@ -13,6 +13,7 @@ import numpy as np
 from envs import get_robot
 from envs.builder import design_mjcf
 from envs.parametric import ParametricRobot
+from mocha_torch.files import read_text, reading
 from mocha_torch.plots import EVAL_KINDS, read_jsonl
 from mocha_torch.search.design_front import design_columns
 from mocha_torch.search.metrics import non_dominated
@@ -26,6 +27,9 @@ PICTURED = ("front",)
 PER_STEP_UNITS = {"run": "forward speed, m/s", "energy": "-3e-5 x squared joint torques, N^2 m^2", "height": "10 (z + 0.2 m)"}
 """What each objective's reward counts per control step, its unit where it has one (the alive terms
 of envs/ are added to each); a return sums it over the episode."""
+
+
+SEARCH_AGAIN = "search the run again with `mocha-torch pareto RUN_DIR` (it rewrites pareto/)"
 
 
 class NoSearchError(ValueError):
@@ -66,14 +70,17 @@ def check_run(run_dir: Path) -> tuple[dict, ParametricRobot]:
         raise NoSearchError(f"{run_dir} is not a trained run (it has no config.json). Train one first with "
                             f"`mocha-torch train ROBOT --run-dir {run_dir}`, search it with "
                             f"`mocha-torch pareto {run_dir}`, then run `mocha-torch explore {run_dir}` again.")
-    config = json.loads((run_dir / "config.json").read_text())
+    with reading(run_dir / "config.json", f"`mocha-torch train ROBOT --resume {run_dir}` writes it again from "
+                                          f"checkpoint.pt"):
+        config = json.loads(read_text(run_dir / "config.json"))
+        robot = get_robot(config["robot"])
     if not (run_dir / "pareto" / SETS[0][2]).is_file():
         raise NoSearchError(
             f"{run_dir} has no Design Pareto front yet ({run_dir / 'pareto' / SETS[0][2]} is missing): the explorer "
             f"shows the results of a search of the trained run, so search it first with `mocha-torch pareto "
             f"{run_dir}` (and, for the generalist's and specialists' fronts, `mocha-torch generalist {run_dir}`), "
             f"then run `mocha-torch explore {run_dir}` again. Nothing was written.")
-    return config, get_robot(config["robot"])
+    return config, robot
 
 
 class Designs:
@@ -119,41 +126,45 @@ def _search_summary(pareto: Path) -> dict | None:
     path = pareto / "summary.json"
     if not path.is_file():
         return None
-    s = json.loads(path.read_text())
-    mean = {front: {m: {k: s[front][m][k]["mean"] for k in ("hypervolume", "size")} for m in s[front]
-                    if isinstance(s[front][m], dict) and "hypervolume" in s[front][m]}
-            for front in ("archive_front", "design_pareto_set") if front in s}
-    return {"means": mean, "config": s.get("config", {}), "best_seed": s.get("best_seed"),
-            "constraints": s.get("constraints", [])}
+    with reading(path, SEARCH_AGAIN):
+        s = json.loads(read_text(path))
+        mean = {front: {m: {k: s[front][m][k]["mean"] for k in ("hypervolume", "size")} for m in s[front]
+                        if isinstance(s[front][m], dict) and "hypervolume" in s[front][m]}
+                for front in ("archive_front", "design_pareto_set") if front in s}
+        return {"means": mean, "config": s.get("config", {}), "best_seed": s.get("best_seed"),
+                "constraints": s.get("constraints", [])}
 
 
 def _generalist(run_dir: Path, robot: ParametricRobot, designs: Designs) -> dict | None:
     path = run_dir / "generalist" / "generalist.json"
     if not path.is_file():
         return None
-    g = json.loads(path.read_text())
     figures = sorted((run_dir / "generalist").glob("fronts*.png"), key=lambda p: (p.name != "fronts.png", p.name))
-    return {"stopped": g.get("stopped"), "evaluated": g.get("evaluated"),
-            "designs": [{"label": e["label"], "hypervolume": e["hypervolume"],
-                         "design": designs.add([e[f"d_{n}"] for n in robot.design_names])} for e in g["designs"]],
-            "figures": [data_url(p.read_bytes(), "image/png") for p in figures]}
+    with reading(path, f"run `mocha-torch generalist {run_dir}` again"):
+        g = json.loads(read_text(path))
+        return {"stopped": g.get("stopped"), "evaluated": g.get("evaluated"),
+                "designs": [{"label": e["label"], "hypervolume": e["hypervolume"],
+                             "design": designs.add([e[f"d_{n}"] for n in robot.design_names])} for e in g["designs"]],
+                "figures": [data_url(p.read_bytes(), "image/png") for p in figures]}
 
 
 def _history(run_dir: Path) -> dict | None:
     path = run_dir / "history.jsonl"
     if not path.is_file():
         return None
-    rows = read_jsonl(path)
-    train = [r for r in rows if "charts/env_steps_per_s" in r]
-    rewards = sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})
-    evals = {}
-    for kind, (label, _) in EVAL_KINDS.items():
-        kept = [r for r in rows if f"{kind}/hypervolume" in r]
-        evals[kind] = {"label": label, "env_steps": [r["env_steps"] for r in kept],
-                       "hypervolume": [r[f"{kind}/hypervolume"] for r in kept]}
-    return {"env_steps": [r["env_steps"] for r in train],
-            "reward_per_step": {k.removeprefix("charts/reward_per_step_"): [r.get(k) for r in train] for k in rewards},
-            "eval": evals}
+    with reading(path, "delete it (the page then has no training curves)"):
+        rows = read_jsonl(path)
+        train = [r for r in rows if "charts/env_steps_per_s" in r]
+        rewards = sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})
+        evals = {}
+        for kind, (label, _) in EVAL_KINDS.items():
+            kept = [r for r in rows if f"{kind}/hypervolume" in r]
+            evals[kind] = {"label": label, "env_steps": [r["env_steps"] for r in kept],
+                           "hypervolume": [r[f"{kind}/hypervolume"] for r in kept]}
+        return {"env_steps": [r["env_steps"] for r in train],
+                "reward_per_step": {k.removeprefix("charts/reward_per_step_"): [r.get(k) for r in train]
+                                    for k in rewards},
+                "eval": evals}
 
 
 def explorer_data(run_dir: str | Path) -> dict:
@@ -166,10 +177,11 @@ def explorer_data(run_dir: str | Path) -> dict:
     sets, points = {}, []
     for key, label, name in SETS:
         if (pareto / name).is_file():
-            rows = _read_csv(pareto / name)
+            with reading(pareto / name, SEARCH_AGAIN):
+                rows = _read_csv(pareto / name)
+                points += _points(rows, key, robot, designs, len(points))
             method = "" if key == "random" else f"{arch} + NSGA-III "
             sets[key] = {"label": f"{method}{label}", "file": f"pareto/{name}", "size": len(rows)}
-            points += _points(rows, key, robot, designs, len(points))
     names = robot.objective_names
     return _finite({
         "robot": robot.name, "arch": arch, "run_dir": str(run_dir), "env_steps": config.get("steps"),

@@ -3,6 +3,7 @@ with an explanation when they are truncated, foreign, or of another robot or net
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -50,9 +51,53 @@ def load_checkpoint(path: str | Path, robot: str | None = None, arch: str | None
         raise CheckpointError(f"{path} is a mocha-torch checkpoint without its training config (damaged or "
                               f"hand-edited); resume from an earlier checkpoint_<iteration>.pt of the run, "
                               f"or start a new run")
+    _check_entries(payload, path)
     for key, expected in (("robot", robot), ("arch", arch)):
         if expected is not None and config[key] != expected:
             raise CheckpointError(f"{path} was trained with {key}={config[key]!r}, not {expected!r}; "
                                   f"use a checkpoint trained with {key}={expected!r}, "
                                   f"or load this one with {key}={config[key]!r}")
     return payload
+
+
+DAMAGED = "resume from an earlier checkpoint_<iteration>.pt of the run, or start a new run"
+
+
+def damaged(path: Path, error: Exception) -> CheckpointError:
+    """The error for a checkpoint whose entries do not fit the networks, env or optimiser built
+    from its config: `error` in one line, and what to do."""
+    return CheckpointError(f"{path} is damaged ({type(error).__name__}: {' '.join(str(error).split())[:200]}); "
+                           f"{DAMAGED}")
+ENTRIES = {"dims": dict, "iteration": int, "env_steps": int, "ppo": dict, "normalizer": dict}
+"""Entries every checkpoint has, and their types (a run's `load_run` reads them all)."""
+
+
+def _check_entries(payload: dict[str, Any], path: Path) -> None:
+    """Refuse a checkpoint that lacks an entry, holds NaN or inf, or has a config that is not valid."""
+    from mocha_torch.runner.config import build_config, flatten
+
+    for key, kind in ENTRIES.items():
+        if not isinstance(payload.get(key), kind) or isinstance(payload.get(key), bool):
+            raise CheckpointError(f"{path} is damaged: its {key!r} is {type(payload.get(key)).__name__}, "
+                                  f"not {kind.__name__}; {DAMAGED}")
+    bad = next(_non_finite(payload), None)
+    if bad is not None:
+        raise CheckpointError(f"{path} is damaged: {bad} holds NaN or inf; {DAMAGED}")
+    try:
+        build_config(flatten(payload["config"]))
+    except (ValueError, TypeError) as e:
+        raise CheckpointError(f"{path} holds a training config that is not valid ({e}); {DAMAGED}") from None
+
+
+def _non_finite(tree, where: str = ""):
+    """The entries of `tree` (nested dicts and lists) that are floats or float tensors with NaN or inf."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _non_finite(value, f"{where}{key}.")
+    elif isinstance(tree, (list, tuple)):
+        for i, value in enumerate(tree):
+            yield from _non_finite(value, f"{where}{i}.")
+    elif isinstance(tree, torch.Tensor) and tree.is_floating_point() and not bool(torch.isfinite(tree).all()):
+        yield where.rstrip(".")
+    elif isinstance(tree, float) and not math.isfinite(tree):
+        yield where.rstrip(".")

@@ -18,8 +18,14 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from mocha_torch.algorithm.mo_ppo import PPOConfig
+from mocha_torch.files import read_text
 from mocha_torch.networks import ARCHITECTURES, NetworkSizes
+from mocha_torch.sim import MAX_COUNT
+
+FLOAT32_MAX = float(torch.finfo(torch.float32).max)
 
 
 @dataclass
@@ -112,11 +118,22 @@ class TrainConfig:
         for name in ("network.encoder_hidden", "network.base_hidden"):
             if any(width < 1 for width in _get(self, name)):
                 raise ValueError(f"{name} widths must be positive integers, got {_get(self, name)}")
+        for name, value in flatten(self.to_dict()).items():
+            numbers = value if isinstance(value, tuple) else (value,)
+            if any(isinstance(v, float) and not abs(v) <= FLOAT32_MAX for v in numbers):  # NaN too
+                raise ValueError(f"{name} must be a finite number, at most {FLOAT32_MAX:.3g} in size (the "
+                                 f"networks compute in float32), got {value}")
+            if name != "steps" and any(isinstance(v, int) and abs(v) > MAX_COUNT for v in numbers):
+                raise ValueError(f"{name} {value} is out of range: at most {MAX_COUNT} (sizes and seeds are 32-bit)")
+        if self.num_worlds > MAX_COUNT:
+            raise ValueError(f"designs * tradeoffs * trials = {self.num_worlds} worlds is too many: at most {MAX_COUNT} "
+                             f"(MuJoCo Warp counts worlds in 32 bits)")
         ppo = self.ppo
         for name, value, ok, allowed in (("learning_rate", ppo.learning_rate, ppo.learning_rate > 0, "> 0"),
                                          ("gamma", ppo.gamma, 0 < ppo.gamma <= 1, "in (0, 1]"),
                                          ("gae_lambda", ppo.gae_lambda, 0 <= ppo.gae_lambda <= 1, "in [0, 1]"),
-                                         ("clip", ppo.clip, ppo.clip > 0, "> 0"),
+                                         ("clip", ppo.clip, 0 < ppo.clip <= 1, "in (0, 1]"),
+                                         ("adam_eps", ppo.adam_eps, ppo.adam_eps >= 0, ">= 0"),
                                          ("max_grad_norm", ppo.max_grad_norm, ppo.max_grad_norm > 0, "> 0")):
             if not ok:
                 raise ValueError(f"ppo.{name} must be {allowed}, got {value}")
@@ -311,7 +328,7 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     """Flat overrides from a JSON config file (nested groups or dotted keys)."""
     path = Path(path)
     try:
-        data = json.loads(path.read_text())
+        data = json.loads(read_text(path))
     except FileNotFoundError:
         raise ValueError(f"config file {path} does not exist; check the path given to --config") from None
     except IsADirectoryError:

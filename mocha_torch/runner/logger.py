@@ -144,7 +144,10 @@ class TrainLogger:
         if history.exists():
             from mocha_torch.plots import plot_history
 
-            plot_history(history, self.run_dir / "curves.png")
+            try:
+                plot_history(history, self.run_dir / "curves.png")
+            except ValueError as e:  # a damaged history.jsonl costs the curves, not the run
+                print(f"warning: curves.png not drawn: {e}", flush=True)
         state = "interrupted; resume with --resume" if interrupted else "finished"
         print(f"{state}: checkpoint in {self.run_dir / 'checkpoint.pt'}, curves in {self.run_dir / 'curves.png'}, "
               f"TensorBoard: tensorboard --logdir {self.run_dir}",

@@ -8,10 +8,10 @@ from pathlib import Path
 import torch
 
 from mocha_torch.algorithm import RunningMeanStd
-from mocha_torch.algorithm.sampling import check_designs, check_tradeoffs
+from mocha_torch.algorithm.sampling import as_float_tensor, check_designs, check_tradeoffs
 from mocha_torch.env import resolve_device
 from mocha_torch.networks import Actor, Critic, build_actor_critic, distributions
-from mocha_torch.runner.checkpoint import load_checkpoint
+from mocha_torch.runner.checkpoint import damaged, load_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.trainer import CHECKPOINT
 
@@ -26,7 +26,7 @@ class Policy:
 
     @torch.no_grad()
     def __call__(self, obs) -> torch.Tensor:
-        obs = torch.as_tensor(obs, dtype=torch.float32, device=self.normalizer.mean.device)
+        obs = as_float_tensor(obs, "obs", self.normalizer.mean.device)
         width = self.normalizer.mean.shape[0]
         if obs.dim() != 2 or obs.shape[1] != width:
             raise ValueError(f"obs must have shape [B, {width}] (batch, obs_dim); got {tuple(obs.shape)}")
@@ -53,8 +53,8 @@ class Run:
 
     def policy(self, tradeoff, design) -> Policy:
         """The policy for one trade-off (on the simplex) and one design (in [0, 1])."""
-        w = torch.as_tensor(tradeoff, dtype=torch.float32, device=self.device).reshape(1, -1)
-        d = torch.as_tensor(design, dtype=torch.float32, device=self.device).reshape(1, -1)
+        w = as_float_tensor(tradeoff, "trade-off", self.device).reshape(1, -1)
+        d = as_float_tensor(design, "design", self.device).reshape(1, -1)
         check_tradeoffs(w, self.critic.n_obj)
         check_designs(d, self.design_dim)
         with torch.no_grad():
@@ -72,11 +72,14 @@ def load_run(path: str | Path, device: str | None = None) -> Run:
         device = config.device if (config.device == "cpu" or torch.cuda.is_available()) else "cpu"
     device = resolve_device(device)
     dims = state["dims"]
-    actor, critic = build_actor_critic(config.arch, dims["obs_dim"], dims["action_dim"], dims["n_obj"],
-                                       dims["design_dim"], config.network)
-    actor.load_state_dict(state["ppo"]["actor"])
-    critic.load_state_dict(state["ppo"]["critic"])
-    normalizer = RunningMeanStd(dims["obs_dim"])
-    normalizer.load_state_dict(state["normalizer"])
+    try:  # networks of other sizes than the dims and config say, or a missing entry
+        actor, critic = build_actor_critic(config.arch, dims["obs_dim"], dims["action_dim"], dims["n_obj"],
+                                           dims["design_dim"], config.network)
+        actor.load_state_dict(state["ppo"]["actor"])
+        critic.load_state_dict(state["ppo"]["critic"])
+        normalizer = RunningMeanStd(dims["obs_dim"])
+        normalizer.load_state_dict(state["normalizer"])
+    except (KeyError, TypeError, ValueError, RuntimeError) as e:
+        raise damaged(file, e) from None
     return Run(file.parent, config, actor.to(device).eval(), critic.to(device).eval(), normalizer.to(device),
                state["iteration"], state["env_steps"], dims["design_dim"])

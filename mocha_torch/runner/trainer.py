@@ -17,7 +17,7 @@ from envs import get_robot
 from mocha_torch.algorithm import MOPPO, RolloutStorage, RunningMeanStd
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs, world_contexts
 from mocha_torch.networks import build_actor_critic, param_count
-from mocha_torch.runner.checkpoint import load_checkpoint, save_checkpoint
+from mocha_torch.runner.checkpoint import damaged, load_checkpoint, save_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
@@ -331,7 +331,10 @@ class Trainer:
         state = load_checkpoint(Path(run_dir) / CHECKPOINT)
         cfg = build_config({**flatten(state["config"]), **(overrides or {})})
         trainer = cls(cfg, run_dir, env=env, dist=dist)
-        trainer.load_state_dict(state)
+        try:  # a damaged entry fails here, before any training
+            trainer.load_state_dict(state)
+        except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as e:
+            raise damaged(Path(run_dir) / CHECKPOINT, e) from None
         return trainer
 
     def save_config(self) -> None:

@@ -24,6 +24,7 @@ from __future__ import annotations
 import ast
 import difflib
 import math
+import sys
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +152,8 @@ class Constraint:
             tree = ast.parse(text, mode="eval").body
         except SyntaxError as e:
             raise _syntax_error(text, f"invalid syntax ({e.msg})") from None
+        except ValueError:  # a NUL byte, or a lone surrogate (command-line bytes that are not UTF-8)
+            raise _syntax_error(text, "it holds a NUL byte or characters that are not UTF-8") from None
         if not isinstance(tree, ast.Compare):
             raise _syntax_error(text, "it is not an inequality")
         if len(tree.ops) != 1:
@@ -179,6 +182,8 @@ class Constraint:
 def _check(node: ast.AST, text: str, quantities: DesignQuantities, names: list[str]) -> None:
     """Refuse any node outside the grammar; collect the quantity names used."""
     if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+        if abs(node.value) > sys.float_info.max:  # an integer no float holds: evaluating it would overflow
+            raise _syntax_error(text, f"the number {str(node.value)[:20]}... is too large")
         return
     if isinstance(node, ast.Name):
         if node.id not in quantities.names:

@@ -18,6 +18,7 @@ import warp as wp
 
 from envs.builder import compile_design
 from envs.parametric import ParametricRobot
+from mocha_torch.sim import MAX_COUNT
 from mocha_torch.sim.design_fields import DesignBatch, design_fields
 
 # Solver iteration limits are expected with MO-Playground's low iteration counts; printing
@@ -75,11 +76,18 @@ class BatchedSimulator:
                  nconmax: int | None = None, njmax: int | None = None):
         if not isinstance(num_worlds, int) or isinstance(num_worlds, bool) or num_worlds < 1:
             raise ValueError(f"num_worlds must be a positive integer, got {num_worlds!r}.")
+        for name, value in (("nconmax", nconmax), ("njmax", njmax)):
+            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
+                raise ValueError(f"SimConfig.{name} must be None or a positive integer, got {value!r}.")
         self.robot, self.num_worlds, self.device = robot, num_worlds, device
         self.fields = design_fields(robot)
         self.base_model = compile_design(robot, robot.original_design())
         worst = contact_capacity(self.base_model)
         self.capacity = ContactCapacity(nconmax or worst.nconmax, njmax or worst.njmax)
+        if num_worlds * max(self.capacity.nconmax, self.capacity.njmax) > MAX_COUNT:
+            raise ValueError(f"num_worlds={num_worlds} worlds of {self.capacity.nconmax} contacts and "
+                             f"{self.capacity.njmax} constraint rows each exceed the {MAX_COUNT} MuJoCo Warp holds "
+                             f"(32-bit counts); use fewer worlds or a smaller SimConfig(nconmax=..., njmax=...).")
         self._wp_device = warp_device(device)
         wp.config.quiet = True  # no start-up banner
         wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no per-kernel load messages

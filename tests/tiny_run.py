@@ -1,0 +1,55 @@
+"""The tests' smallest real training run, shared by the reliability and fuzzing tests, and the
+files they make from it: a one-entry Design Pareto front, a hash of every file of a run."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mocha_torch.runner import Trainer
+from mocha_torch.runner.config import build_config
+from toy_env import SMALL_RECIPE
+
+# 2 designs x 4 trade-offs x 2 trials = 16 worlds, 8 steps each per iteration (128 env steps),
+# networks of a few thousand parameters.
+TINY = {"designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "network.encoder_hidden": (16, 16),
+        "network.embedding_dim": 8, "network.base_hidden": (16, 16), "ppo.minibatches": 2}
+TINY_STEPS = 2 * 4 * 2 * 8
+TINY_OPTIONS = ["--preset", "cpu", "--checkpoint-every", "1", "--eval-every", "0", "--progress", "false",
+                *(a for k, v in TINY.items() for a in (f"--{k.replace('_', '-')}",
+                                                       ",".join(map(str, v)) if isinstance(v, tuple) else str(v)))]
+
+
+D6, W3 = "0.5,0.5,0.5,0.5,0.5,0.5", "0.2,0.3,0.5"
+"""A cheetah design and trade-off, as the command line takes them."""
+
+
+def tiny_config(robot: str = "cheetah", **overrides):
+    return build_config({**SMALL_RECIPE, "robot": robot, "device": "cpu", "steps": TINY_STEPS, "eval_every": 0,
+                         "progress": False, "checkpoint_every": 1, **TINY, **overrides})
+
+
+def train_tiny(path: Path, robot: str = "cheetah") -> Path:
+    """A real run of one iteration in `path`."""
+    Trainer(tiny_config(robot), path).run()
+    return path
+
+
+def one_entry_front(robot_name: str = "cheetah") -> str:
+    """A saved Design Pareto front (pareto/front.json) with one entry, the design 0.5 everywhere."""
+    from envs import get_robot
+    from mocha_torch.search.design_front import design_columns
+
+    robot = get_robot(robot_name)
+    entry = design_columns(robot, np.full(robot.design_dim, 0.5)) | {f"w_tilde_{n}": 1 / robot.n_obj
+                                                                      for n in robot.objective_names}
+    return json.dumps({"objectives": robot.objective_names, "front": [entry]})
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """SHA-256 of every file below `folder`, by its relative path."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
