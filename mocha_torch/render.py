@@ -122,6 +122,8 @@ def set_entries(path: str | Path) -> list[dict]:
     try:
         saved = json.loads(read_text(path))
         entries = saved.get("front", saved.get("designs"))
+    except OSError as e:
+        raise ValueError(f"cannot read the set {str(path)!r} ({e.strerror or e}); {SET_USAGE}") from None
     except (UnicodeDecodeError, json.JSONDecodeError, AttributeError):  # not text, not JSON, not an object
         entries = None
     if not isinstance(entries, list) or not entries:

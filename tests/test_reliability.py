@@ -332,6 +332,8 @@ CASES: list[Case] = [
         fuzzed=True),
     cli(V, "gallery /dev/full -o {tmp}/g.png", "exit 1", "/dev/full holds more than 64 MiB", "check the path",
         fuzzed=True),
+    cli(V, "gallery '' -o {tmp}/g.png", "exit 1", "cannot read the set '' (No such file or directory)",
+        "take RUN_DIR/pareto/front.json", fuzzed=True),
     cli(V, "gallery {tmp}/front.json -o ''", "exit 1", "the gallery is a picture", "name it .png, not -o ''",
         files={"front.json": one_entry_front()}, fuzzed=True),
     cli(V, "gallery {tmp}/front.json -o {tmp}/g.png --columns 0", "exit 1",
