@@ -16,7 +16,6 @@ from hypothesis import strategies as st
 
 from fuzzing import Accepted, Command, fuzz, run_command, scratch
 from mocha_torch.evaluation import PolicyEvaluator
-from mocha_torch.runner import Trainer
 from tiny_run import D6, TINY_STEPS, W3, one_entry_front, train_tiny
 
 VIDEO = ["--steps", "2", "-o", "{tmp}/v.gif", "--width", "16", "--height", "16"]
