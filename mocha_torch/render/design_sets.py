@@ -8,9 +8,12 @@ import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from envs import ROBOTS, get_robot
 from envs.parametric import ParametricRobot
+from mocha_torch.algorithm.sampling import check_tradeoffs
+from mocha_torch.files import read_text, reading
 
 SET_USAGE = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json"
 
@@ -18,8 +21,10 @@ SET_USAGE = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.jso
 def set_entries(path: str | Path) -> list[dict]:
     """The entries of a saved set, refused with `SET_USAGE` if the file is not one."""
     try:
-        saved = json.loads(Path(path).read_text())
+        saved = json.loads(read_text(path))
         entries = saved.get("front", saved.get("designs"))
+    except OSError as e:
+        raise ValueError(f"cannot read the set {str(path)!r} ({e.strerror or e}); {SET_USAGE}") from None
     except (UnicodeDecodeError, json.JSONDecodeError, AttributeError):  # not text, not JSON, not an object
         entries = None
     if not isinstance(entries, list) or not entries:
@@ -30,7 +35,7 @@ def set_entries(path: str | Path) -> list[dict]:
 def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
     """The robot the set names (`robot`: a built-in name or a robot file's `path.py:NAME`), else the
     built-in robot whose design columns (`d_<link>`) the entries carry."""
-    named = json.loads(Path(path).read_text()).get("robot")
+    named = json.loads(read_text(path)).get("robot")
     if named is not None:
         return get_robot(named)
     for name in ROBOTS:
@@ -41,7 +46,10 @@ def set_robot(path: str | Path, entries: list[dict]) -> ParametricRobot:
 
 
 def entry_design(entry: dict, robot: ParametricRobot) -> np.ndarray:
-    return np.array([entry[f"d_{name}"] for name in robot.design_names])
+    design = np.array([entry[f"d_{name}"] for name in robot.design_names], dtype=np.float64)
+    if not np.all((design >= 0) & (design <= 1)):  # NaN too
+        raise ValueError(f"an entry's design {design.tolist()} lies outside [0, 1]")
+    return design
 
 
 def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.ndarray, np.ndarray | None]:
@@ -51,24 +59,31 @@ def set_entry(path: str | Path, index: int, robot: ParametricRobot) -> tuple[np.
     if not 0 <= index < len(entries):
         raise ValueError(f"--index {index} is out of range: {path} holds {len(entries)} entries, "
                          f"choose 0..{len(entries) - 1}")
-    if set_robot(path, entries) is not robot:
+    with reading(path, SET_USAGE):
+        named = set_robot(path, entries)
+    if named is not robot:
         raise ValueError(f"{path} is not a set of {robot.name} designs; {SET_USAGE} of this run")
-    entry = entries[index]
-    tradeoff = [entry.get(f"w_tilde_{name}") for name in robot.objective_names]
-    return entry_design(entry, robot), None if None in tradeoff else np.array(tradeoff)
+    with reading(path, SET_USAGE):
+        entry = entries[index]
+        tradeoff = [entry.get(f"w_tilde_{name}") for name in robot.objective_names]
+        if None in tradeoff:
+            return entry_design(entry, robot), None
+        check_tradeoffs(torch.tensor([tradeoff], dtype=torch.float64), robot.n_obj)
+        return entry_design(entry, robot), np.array(tradeoff, dtype=np.float64)
 
 
 def gallery_entries(path: str | Path, limit: int) -> tuple[ParametricRobot, list[tuple[np.ndarray, str]]]:
     """Up to `limit` distinct designs of a saved set with a label each: the generalist file's
     labels, or a front's `w*` (of the first entry with that design), evenly spaced along the front."""
     entries = set_entries(path)
-    robot = set_robot(path, entries)
     distinct: dict[tuple, str] = {}
-    for entry in entries:
-        key = tuple(entry_design(entry, robot))
-        if key not in distinct:
-            distinct[key] = entry.get("label") or "w* = (" + ", ".join(
-                f"{entry[f'w_star_{name}']:.2f}" for name in robot.objective_names) + ")"
+    with reading(path, SET_USAGE):
+        robot = set_robot(path, entries)
+        for entry in entries:
+            key = tuple(entry_design(entry, robot))
+            if key not in distinct:
+                distinct[key] = entry.get("label") or "w* = (" + ", ".join(
+                    f"{entry[f'w_star_{name}']:.2f}" for name in robot.objective_names) + ")"
     chosen = list(distinct.items())
     if len(chosen) > limit:
         chosen = [chosen[i] for i in np.linspace(0, len(chosen) - 1, limit).round().astype(int)]

@@ -63,7 +63,7 @@ def render_trajectory(traj: Trajectory, width: int = 640, height: int = 480, cam
     check_video_options(width, height, fps)
     use_gl_backend()
     model = scene_model(traj.mjcf, width, height)
-    if camera is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+    if camera is not None and camera not in {model.camera(i).name for i in range(model.ncam)}:
         raise ValueError(f"the {traj.robot} model has no camera {camera!r}; use side, or none for the tracking camera")
     size = robot_size(model, traj.qpos[0])
     view = camera or tracking_camera(model, size)

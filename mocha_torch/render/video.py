@@ -9,12 +9,18 @@ import numpy as np
 from mocha_torch.render import RenderSetupError
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
+MAX_FRAME_SIZE = 16384
+"""Largest frame width or height: the offscreen buffers of common OpenGL drivers (Mesa's too) stop there."""
+FPS_RANGE = (0.01, 1000.0)
+"""Frame rates of a video: a GIF frame lasts at most 655 s, and a faster rate only repeats states."""
 
 
 def check_video_options(width: int, height: int, fps: float, path: str | Path | None = None) -> None:
     """Refuse a frame size, frame rate or video file that cannot be written, before any work."""
-    if width < 1 or height < 1 or not fps > 0:
-        raise ValueError(f"--width, --height and --fps must be positive; got {width}, {height}, {fps}")
+    if not (1 <= width <= MAX_FRAME_SIZE and 1 <= height <= MAX_FRAME_SIZE):
+        raise ValueError(f"--width and --height must be 1 to {MAX_FRAME_SIZE} pixels; got {width}x{height}")
+    if not FPS_RANGE[0] <= fps <= FPS_RANGE[1]:
+        raise ValueError(f"--fps must be {FPS_RANGE[0]:g} to {FPS_RANGE[1]:g} frames per second; got {fps}")
     if path is None:
         return
     suffix = Path(path).suffix.lower()
