@@ -60,6 +60,7 @@ from mocha_torch.algorithm.sampling import context_grid, sample_designs  # noqa:
 from mocha_torch.networks import distributions  # noqa: E402
 from mocha_torch.plots import read_history  # noqa: E402
 from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
+from mocha_torch.runner.options import to_options  # noqa: E402
 from mocha_torch.runner.config import resolve  # noqa: E402
 from mocha_torch.runner.run import Run  # noqa: E402
 from mocha_torch.runner.trainer import CHECKPOINT, Trainer  # noqa: E402
@@ -88,16 +89,11 @@ DIV_DESIGN_SEED = 54321
 """Sobol seed of the diversity grid's designs (the original design is always the first)."""
 
 
-def options(overrides: dict[str, str]) -> list[str]:
-    """Config overrides as command-line options of `mocha-torch train`."""
-    return [a for k, v in overrides.items() for a in (f"--{k.replace('_', '-')}", str(v))]
-
-
 def train_command(robot: str, preset: str, variant: str, seed: int, steps: int | None, run_dir: Path) -> list[str]:
     """The `mocha-torch train` command line of one variant and seed."""
     budget = ["--steps", str(steps)] if steps else []
     return [sys.executable, "-m", "mocha_torch", "train", robot, "--preset", preset, "--run-dir", str(run_dir),
-            "--seed", str(seed), *budget, "--progress", "false", *options(VARIANTS[variant])]
+            "--seed", str(seed), *budget, "--progress", "false", *to_options(VARIANTS[variant])]
 
 
 # --- measurements ----------------------------------------------------------------------------

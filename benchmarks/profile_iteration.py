@@ -24,8 +24,7 @@ from pathlib import Path
 import torch
 from torch.profiler import ProfilerActivity, profile
 
-from mocha_torch.cli import add_config_options, config_overrides
-from mocha_torch.runner.config import resolve
+from mocha_torch.cli import train_config
 from mocha_torch.runner.trainer import Trainer
 
 
@@ -88,13 +87,12 @@ def main() -> None:
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
-    add_config_options(parser)
-    args = parser.parse_args()
-    gpu = torch.cuda.is_available()
-    overrides = {"device": "cuda" if gpu else "cpu", "progress": False, "eval_every": 0, "mocha_eval_every": 0,
-                 **config_overrides(args)}
+    args, options = parser.parse_known_args()  # the rest are train's config options
+    device = "cuda" if torch.cuda.is_available() else "cpu"
     try:
-        cfg = resolve(args.robot, args.preset, {}, overrides, gpu)
+        cfg, _ = train_config(args.robot, args.preset, None, ["--device", device, "--progress", "false", "--eval-every",
+                                                              "0", "--mocha-eval-every", "0", *options],
+                              prog="benchmarks/profile_iteration.py")
     except ValueError as e:
         parser.error(str(e))
     device = torch.device(cfg.device)

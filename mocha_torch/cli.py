@@ -74,42 +74,38 @@ def _check_output_file(path: str, option: str) -> None:
     _check_writable(Path(path).absolute().parent, option)
 
 
-def add_config_options(parser: argparse.ArgumentParser) -> None:
-    """An option `--name V` for every training config field but the robot (`train`'s, and the
-    benchmarks'); `config_overrides` reads them back."""
-    from mocha_torch.runner.config import flat_docs, flat_fields
+def train_config(robot: str, preset: str | None, config_file: str | None, options: list[str],
+                 prog: str = "mocha-torch train"):
+    """The training config of `robot`: defaults < `preset` < `config_file` < the config options in
+    `options` (`--name V`, parsed by tyro; `train`'s and the benchmarks'), and the fields the file or
+    the options set."""
+    import torch
 
-    docs = flat_docs()
-    group = parser.add_argument_group("configuration (any field; defaults from the preset)")
-    for name, f in flat_fields().items():
-        if name == "robot":
-            continue
-        group.add_argument(f"--{name.replace('_', '-')}", dest=name, default=None, metavar="V", help=docs.get(name, ""))
+    from mocha_torch.runner.config import TrainConfig, load_config_file, resolve
+    from mocha_torch.runner.options import given_fields, parse_options
+
+    file_overrides = load_config_file(config_file) if config_file else {}
+    base = resolve(robot, preset, file_overrides, {}, torch.cuda.is_available())
+    cfg = parse_options(TrainConfig, base, options, prog=f"{prog} {robot}",
+                        description="Configuration (any field; defaults from the preset and the --config file).")
+    if cfg.robot != robot:
+        raise SystemExit(f"error: give the robot once, as train's first argument ({robot}), not also --robot {cfg.robot}")
+    return cfg, {*file_overrides, *given_fields(cfg, base)}
 
 
-def config_overrides(args: argparse.Namespace) -> dict:
-    """The config fields given as options (`add_config_options`), as text for `resolve` to check."""
-    from mocha_torch.runner.config import flat_fields
-
-    return {k: getattr(args, k) for k in flat_fields() if getattr(args, k, None) is not None}
-
-
-def cmd_train(args: argparse.Namespace, overrides: dict) -> None:
+def cmd_train(args: argparse.Namespace, options: list[str]) -> None:
     """Train on this process, or as one rank of `torchrun`'s processes (docs/distributed.md)."""
     from mocha_torch.runner import distributed
 
     dist = distributed.setup()  # under torchrun: join its process group; a plain command: world size 1
     try:
-        _train(args, overrides, dist)
+        _train(args, options, dist)
     finally:
         distributed.teardown()
 
 
-def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
-    import torch
-
+def _train(args: argparse.Namespace, options: list[str], dist) -> None:
     from envs.loader import run_label
-    from mocha_torch.runner.config import load_config_file, resolve
     from mocha_torch.runner.seeds import check_seeds, resume_seeds, seed_runs, start_seeds, train_seeds
     from mocha_torch.runner.trainer import CHECKPOINT, Trainer
 
@@ -117,7 +113,7 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         if dist.enabled:
             raise SystemExit("error: --seeds trains its runs in one process; under torchrun train one seed per "
                              "command (--seed N), or leave out torchrun")
-        if "seed" in overrides:
+        if any(o == "--seed" or o.startswith("--seed=") for o in options):
             raise SystemExit("error: give either --seed N (one run) or --seeds N1 N2 ... (several runs), not both")
         try:
             check_seeds(args.seeds)
@@ -131,19 +127,16 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         runs = [] if (Path(args.resume) / CHECKPOINT).exists() else seed_runs(args.resume)
         several = bool(runs)
         for run in runs or [Path(args.resume)]:
-            _check_resumable(run, args, overrides)
+            kept = _check_resumable(run, args, options)
             if dist.is_main:  # rank 0 alone writes the run directory
                 _check_writable(run, "--resume")
-        kept = {k: v for k, v in overrides.items() if k in RESUME_OPTIONS}
         trainers = resume_seeds(args.resume, kept) if several else [Trainer.resume(args.resume, kept, dist=dist)]
         if dist.is_main:
             for trainer in trainers:
                 print(f"resuming {trainer.run_dir} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
     else:
-        file_overrides = load_config_file(args.config) if args.config else {}
-        cfg = resolve(args.robot, args.preset, file_overrides, overrides, torch.cuda.is_available())
-        # a GPU device that no file or option asked for came from the preset named
-        from_preset = "device" not in {**file_overrides, **overrides}
+        cfg, given = train_config(args.robot, args.preset, args.config, options)
+        from_preset = "device" not in given  # a GPU device that no file or option asked for came from the preset
         _check_device(cfg.device, f"--preset {args.preset} is for a GPU: use --preset cpu" if from_preset
                       else "use --device cpu")
         seeds = f"seeds{'-'.join(map(str, args.seeds))}" if args.seeds else f"seed{cfg.seed}"
@@ -161,16 +154,22 @@ def _train(args: argparse.Namespace, overrides: dict, dist) -> None:
         trainers[0].run()
 
 
-def _check_resumable(run: Path, args: argparse.Namespace, overrides: dict) -> None:
+def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) -> dict:
     """Refuse, before anything is built, a checkpoint that cannot be read, another robot's run,
-    a changed option or a GPU run on a machine without one."""
+    a changed option or a GPU run on a machine without one; return the `RESUME_OPTIONS` given."""
     import torch
 
     from mocha_torch.runner.checkpoint import load_checkpoint
+    from mocha_torch.runner.config import TrainConfig, build_config, flatten
+    from mocha_torch.runner.options import given_fields, parse_options
     from mocha_torch.runner.trainer import CHECKPOINT
 
     config = load_checkpoint(run / CHECKPOINT)["config"]
-    changed = _changed_options(overrides, config)
+    saved = build_config(flatten(config))
+    given = given_fields(parse_options(TrainConfig, saved, options, prog=f"mocha-torch train {args.robot} --resume"),
+                         saved)
+    changed = [f"--{name.replace('_', '-')} {value} (the run has {was})"
+               for name, (value, was) in given.items() if name not in RESUME_OPTIONS]
     if changed:
         raise SystemExit(f"error: --resume continues {run} with its own config; only "
                          f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {'; '.join(changed)} "
@@ -181,16 +180,7 @@ def _check_resumable(run: Path, args: argparse.Namespace, overrides: dict) -> No
     if config["device"].startswith("cuda") and not torch.cuda.is_available():
         raise SystemExit(f"error: {run} was trained on {config['device']} and torch sees no GPU here; "
                          f"resume it on a machine with a GPU (its random-generator states are CUDA ones)")
-
-
-def _changed_options(overrides: dict, config: dict) -> list[str]:
-    """The options of `overrides` (beyond `RESUME_OPTIONS`) whose value differs from the run's
-    `config`, each as `--name V (the run has W)`; an option given with the run's own value is no change."""
-    from mocha_torch.runner.config import changed_fields
-
-    kept = {k: v for k, v in overrides.items() if k not in (*RESUME_OPTIONS, "robot")}
-    return [f"--{name.replace('_', '-')} {given} (the run has {saved})"
-            for name, (given, saved) in changed_fields(kept, config).items()]
+    return {name: value for name, (value, _) in given.items()}
 
 
 def cmd_export_design(args: argparse.Namespace) -> None:
@@ -440,10 +430,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mocha-torch", description="Multi-objective robot co-design with hypernetworks.")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    train = sub.add_parser("train", help="train the MDH (or MDMLP) with MO-PPO",
+    # no abbreviations: `--seed` is a config option, not short for `--seeds`
+    train = sub.add_parser("train", help="train the MDH (or MDMLP) with MO-PPO", add_help=False, allow_abbrev=False,
+                           usage="mocha-torch train ROBOT [--preset P] [--config FILE] [--run-dir DIR] [--resume DIR] "
+                                 "[--seeds N ...] [config options]",
                            description="Train a Multi-Objective Design Hypernetwork with MO-PPO. Later sources "
-                                       "override earlier ones: defaults < preset < --config file < options.")
-    train.add_argument("robot", type=_robot, help=robot_help)
+                                       "override earlier ones: defaults < preset < --config file < options. "
+                                       "The config options follow this list.")
+    train.add_argument("robot", type=_robot, nargs="?", help=robot_help)
+    train.add_argument("-h", "--help", action="store_true", help="show this help, then the config options")
     train.add_argument("--preset", choices=list(PRESETS), help="paper: MOCHA's training recipe (docs/fidelity.md); "
                        "paper-fast: the same, captured and compiled (docs/performance.md); cpu: small sizes "
                        "(default: paper if torch sees a GPU, else cpu)")
@@ -456,7 +451,6 @@ def build_parser() -> argparse.ArgumentParser:
     train.add_argument("--seeds", type=int, nargs="+", metavar="N",
                        help="train one run per seed side by side in this process, into RUN_DIR/seedN "
                             "(default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
-    add_config_options(train)
 
     from mocha_torch.search.design_front import ParetoConfig
     from mocha_torch.search.generalist import GeneralistConfig
@@ -556,6 +550,13 @@ def main(argv: list[str] | None = None) -> None:
         sys.stdout.reconfigure(errors="backslashreplace")
     parser = build_parser()
     args, unknown = parser.parse_known_args(_keep_vector_values(sys.argv[1:] if argv is None else argv))
+    if args.command == "train":  # what argparse did not take are config options, for tyro
+        if args.help:
+            parser.commands["train"].print_help()
+            print()
+        elif args.robot is None:
+            parser.commands["train"].error("the following arguments are required: robot")
+        train_args, unknown = unknown + ["--help"] * args.help, []
     if unknown:  # argparse alone would print the top-level usage and no hint
         import difflib
 
@@ -565,7 +566,9 @@ def main(argv: list[str] | None = None) -> None:
         command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
     try:
         if args.command == "train":
-            cmd_train(args, config_overrides(args))
+            if args.help:
+                train_config(args.robot or "cheetah", args.preset, args.config, train_args)  # prints, exits
+            cmd_train(args, train_args)
         elif args.command == "export-design":
             cmd_export_design(args)
         else:

@@ -1,11 +1,16 @@
 """Fail loudly, before any test runs, if a dependency of the fixed stack is missing."""
 
 import importlib
+import os
 
 import pytest
 
+# tyro draws its errors in boxes as wide as the terminal: one row per line of the message, so
+# that a test reads a message whole
+os.environ["COLUMNS"] = "1000"
+
 REQUIRED = ["torch", "warp", "mujoco", "mujoco_warp", "pymoo", "moocore", "botorch", "gpytorch",
-            "torch.utils.tensorboard", "matplotlib", "tqdm", "imageio_ffmpeg"]
+            "torch.utils.tensorboard", "matplotlib", "tqdm", "tyro", "imageio_ffmpeg"]
 
 missing = []
 for name in REQUIRED:

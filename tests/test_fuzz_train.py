@@ -19,27 +19,29 @@ from tiny_run import TINY_OPTIONS, TINY_STEPS
 
 WORDS = ["mdh", "mlp", "per_design", "batch", "contexts", "stratified", "zero", "random", "MDH", "", " ", "\udcff"]
 BOOLEANS = st.sampled_from(["true", "false", "1", "0", "yes", "no", "TRUE", "maybe", "", "2", "nan", "\udcff"])
-WIDTHS = st.one_of(st.lists(small_ints(1, 16), min_size=1, max_size=3).map(",".join),
-                   st.sampled_from(["", ",", "16,,16", "0", "-1,16", "16,x", "1e3", "16.5", "nan", str(2**63),
-                                    "\udcff"]))
+WIDTHS = st.one_of(st.lists(small_ints(1, 16), max_size=3),
+                   st.sampled_from([[""], [","], ["16,16"], ["0"], ["-1", "16"], ["16", "x"], ["1e3"], ["16.5"], ["nan"],
+                                    [str(2**63)], ["\udcff"]]))
+"""Layer widths: one option, several values."""
 
 
-def field_values(name: str, default) -> st.SearchStrategy[str]:
-    """Text for config field `name` (default `default`): cheap where valid, else past a bound or of another type."""
-    if isinstance(default, bool):
-        return BOOLEANS
+def field_values(name: str, default) -> st.SearchStrategy[list[str]]:
+    """The values of config field `name`'s option (default `default`): cheap where valid, else past a
+    bound or of another type."""
     if isinstance(default, tuple):
         return WIDTHS
+    if isinstance(default, bool):
+        return one(BOOLEANS)
     if isinstance(default, int):
-        return number_texts(small_ints(0, 3))
+        return one(number_texts(small_ints(0, 3)))
     if isinstance(default, float):
-        return number_texts(st.floats(0, 1).map(repr))
-    return DEVICES if name == "device" else st.one_of(st.sampled_from(WORDS), st.text(max_size=8))
+        return one(number_texts(st.floats(0, 1).map(repr)))
+    return one(DEVICES if name == "device" else st.one_of(st.sampled_from(WORDS), st.text(max_size=8)))
 
 
 FIELDS = {name: f.default_factory() if f.default is dataclasses.MISSING else f.default
           for name, f in flat_fields().items() if name != "robot"}
-CONFIG_OPTIONS = [option(f"--{name.replace('_', '-')}", one(field_values(name, default)), name, name.split(".")[-1])
+CONFIG_OPTIONS = [option(f"--{name.replace('_', '-')}", field_values(name, default), name, name.split(".")[-1])
                   for name, default in FIELDS.items()]
 JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=6),
                            lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=6), inner,

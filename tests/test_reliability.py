@@ -153,21 +153,23 @@ CASES: list[Case] = [
         "the model's sites are: torso, sole", files={"hopper.py": "import dataclasses, envs.hopper; HOPPER = dataclasses.replace(envs.hopper.HOPPER, "
                            "start_sites=('heel',))"}),
     cli(T, "train cheetah --preset xl", "exit 2", "invalid choice: 'xl'", "choose from 'paper', 'paper-fast', 'cpu'"),
-    cli(T, "train cheetah --desings 8", "exit 2", "unrecognized arguments: --desings 8", "did you mean --designs?"),
-    cli(T, "train cheetah --designs abc", "exit 1", "config field 'designs' expects an integer (like 8), got 'abc'",
-        "expects an integer"),
-    cli(T, "train cheetah --steps 1.5", "exit 1", "'steps' expects an integer (like 3000000000), got '1.5'",
-        "expects an integer"),
+    cli(T, "train cheetah --desings 8", "exit 2", "Unrecognized options: --desings, 8",
+        "Perhaps you meant: --designs INT"),
+    cli(T, "train cheetah --designs abc", "exit 2", "Error parsing --designs: 'abc' is not a whole number",
+        "(like 8 or 3e8)"),
+    cli(T, "train cheetah --steps 1.5", "exit 2", "Error parsing --steps: '1.5' is not a whole number",
+        "(like 8 or 3e8)"),
     cli(T, "train cheetah --designs 0", "exit 1",
         "designs must be a positive integer, got 0", "must be a positive integer"),
-    cli(T, "train cheetah --arch transformer", "exit 1", "unknown arch 'transformer'", "choose one of: mdh, mlp"),
+    cli(T, "train cheetah --arch transformer", "exit 2", "invalid choice 'transformer' for argument '--arch'",
+        "Expected one of ('mdh', 'mlp')"),
     cli(T, "train cheetah --device tpu", "exit 1", "unknown device 'tpu'", "use cpu or cuda"),
-    cli(T, "train cheetah --progress maybe", "exit 1", "'progress' expects true or false (like true), got 'maybe'",
-        "expects true or false"),
-    cli(T, "train cheetah --network.base-hidden 64,x", "exit 1",
-        "'network.base_hidden' expects comma-separated integers (like 256,256,128), got '64,x'",
-        "expects comma-separated integers"),
-    cli(T, "train cheetah --network.base-hidden 64,0", "exit 1",
+    cli(T, "train cheetah --progress maybe", "exit 2", "Error parsing --progress: 'maybe' is not true or false",
+        "--progress {true,false}"),
+    cli(T, "train cheetah --network.base-hidden 64 x", "exit 2",
+        "Error parsing --network.base-hidden: Could not find valid parse for arguments: ['64', 'x']",
+        "--network.base-hidden [INT [INT ...]]"),
+    cli(T, "train cheetah --network.base-hidden 64 0", "exit 1",
         "network.base_hidden widths must be positive integers, got (64, 0)",
         "must be positive integers"),
     cli(T, "train cheetah --ppo.minibatches 0", "exit 1", "ppo.minibatches must be a positive integer, got 0",
@@ -178,8 +180,8 @@ CASES: list[Case] = [
         "ppo.epochs must be a positive integer, got 0", "must be a positive integer"),
     cli(T, "train cheetah --ppo.learning-rate -1", "exit 1", "ppo.learning_rate must be > 0, got -1.0", "must be > 0"),
     cli(T, "train cheetah --ppo.gamma 1.5", "exit 1", "ppo.gamma must be in (0, 1], got 1.5", "must be in (0, 1]"),
-    cli(T, "train cheetah --ppo.advantage-norm global", "exit 1", "unknown advantage_norm 'global'",
-        "valid: per_design, batch"),
+    cli(T, "train cheetah --ppo.advantage-norm global", "exit 2",
+        "invalid choice 'global' for argument '--ppo.advantage-norm'", "Expected one of ('per_design', 'batch')"),
     cli(T, "train cheetah --tradeoffs 2", "exit 1", "tradeoffs (K=2) must be at least the 3 objectives of cheetah",
         "the simplex corners are always among the sampled trade-offs"),
     cli(T, "train cheetah --checkpoint-every 0", "exit 1", "checkpoint_every must be a positive integer, got 0",
@@ -256,8 +258,8 @@ CASES: list[Case] = [
         "ppo.cuda_graph needs a GPU", "leave it off on the CPU"),
     cli(T, "train cheetah --device cpu --collect-cuda-graph true --run-dir {tmp}/r", "exit 1",
         "collect_cuda_graph needs a GPU", "leave it off on the CPU"),
-    cli("run directory", "train cheetah --resume {run} --epoch-iterations '\n'", "exit 1",
-        "not --epoch-iterations \\n (the run has 69)", "give the run's own values", fuzzed=True),
+    cli("run directory", "train cheetah --resume {run} --epoch-iterations '\n'", "exit 2",
+        "Error parsing --epoch-iterations: '\\n' is not a whole number", "(like 8 or 3e8)", fuzzed=True),
     *(cli("run directory", "train cheetah --resume {tmp}/run", "exit 1", problem, fix,
           files={"run/checkpoint.pt": make}, fuzzed=True) for what, make, problem, fix in DAMAGED_ENTRIES.values()),
     # --- mocha-torch pareto / generalist -----------------------------------------------------
@@ -545,6 +547,12 @@ def _make_files(case: Case, fx) -> None:
         (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
 
 
+def unboxed(text: str) -> str:
+    """An error as its text alone: tyro's box (a config option's error) as its rows, one space apart."""
+    rows = (line.strip().strip("│╭╮╰╯").strip() for line in text.splitlines())
+    return " ".join(row for row in rows if row.strip("─"))
+
+
 def run_case(case: Case, fx, capsys) -> str:
     """Run a case; return its message, asserting the error type."""
     _make_files(case, fx)
@@ -555,7 +563,7 @@ def run_case(case: Case, fx, capsys) -> str:
         err = capsys.readouterr().err
         if case.error == "exit 2":
             assert info.value.code == 2, info.value.code
-            return err
+            return unboxed(err)
         assert case.error == "exit 1"
         assert isinstance(info.value.code, str) and info.value.code.startswith("error: "), info.value.code
         return info.value.code

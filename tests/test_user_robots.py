@@ -26,7 +26,7 @@ DOC = Path(__file__).parent.parent / "docs" / "robots.md"
 DESIGNS = np.array([[1 / 3] * 3, [0.0] * 3, [1.0] * 3, [0.2, 0.9, 0.4]], dtype=np.float32)
 # MO-PPO at its smallest: 2 designs x 2 trade-offs x 2 trials, 8 steps, networks of 16 units
 TINY = ["--preset", "cpu", "--designs", "2", "--tradeoffs", "2", "--trials", "2", "--unroll", "8",
-        "--network.encoder-hidden", "16,16", "--network.embedding-dim", "8", "--network.base-hidden", "16,16",
+        "--network.encoder-hidden", "16", "16", "--network.embedding-dim", "8", "--network.base-hidden", "16", "16",
         "--ppo.minibatches", "2", "--eval-every", "0", "--checkpoint-every", "1", "--progress", "false"]
 TINY_STEPS = 2 * 2 * 2 * 8
 

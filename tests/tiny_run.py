@@ -11,6 +11,7 @@ import numpy as np
 
 from mocha_torch.runner import Trainer
 from mocha_torch.runner.config import build_config
+from mocha_torch.runner.options import to_options
 from toy_env import SMALL_RECIPE
 
 # 2 designs x 4 trade-offs x 2 trials = 16 worlds, 8 steps each per iteration (128 env steps),
@@ -19,8 +20,7 @@ TINY = {"designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "network.encoder
         "network.embedding_dim": 8, "network.base_hidden": (16, 16), "ppo.minibatches": 2}
 TINY_STEPS = 2 * 4 * 2 * 8
 TINY_OPTIONS = ["--preset", "cpu", "--checkpoint-every", "1", "--eval-every", "0", "--progress", "false",
-                *(a for k, v in TINY.items() for a in (f"--{k.replace('_', '-')}",
-                                                       ",".join(map(str, v)) if isinstance(v, tuple) else str(v)))]
+                *to_options(TINY)]
 
 
 D6, W3 = "0.5,0.5,0.5,0.5,0.5,0.5", "0.2,0.3,0.5"

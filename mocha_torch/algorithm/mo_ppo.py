@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
-from typing import Any, Callable, NamedTuple, Sequence
+from typing import Any, Callable, Literal, NamedTuple, Sequence, get_args
 
 import torch
 from torch import Tensor
@@ -17,12 +17,15 @@ from torch import Tensor
 from mocha_torch.algorithm.normalization import normalize_per_design, scalarize
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.algorithm.storage import RolloutStorage
+from mocha_torch.choices import check_choices
 from mocha_torch.networks import Actor, Critic, distributions
 
-ADVANTAGE_NORMS = ("per_design", "batch")
+AdvantageNorm = Literal["per_design", "batch"]
+ADVANTAGE_NORMS = get_args(AdvantageNorm)
 """``"per_design"``: MOCHA's normalisation within each design group; ``"batch"``: the ablation."""
 
-MINIBATCH_MODES = ("contexts", "stratified")
+MinibatchMode = Literal["contexts", "stratified"]
+MINIBATCH_MODES = get_args(MinibatchMode)
 """``"contexts"``: each minibatch a set of whole contexts; ``"stratified"``: MOCHA's, every context
 in every minibatch with the same random share of its trajectories."""
 
@@ -51,28 +54,19 @@ class PPOConfig:
     """Passes over the rollout batch per update."""
     minibatches: int = 8
     """Minibatches per pass (see ``minibatch_mode``)."""
-    advantage_norm: str = "per_design"
-    """One of ``ADVANTAGE_NORMS``: per objective within each design group, or over the batch."""
-    minibatch_mode: str = "stratified"
-    """One of ``MINIBATCH_MODES``: contexts (whole contexts; ``minibatches`` divides ``M * K``) or
-    stratified (every context, a share of its trajectories; ``minibatches`` divides ``unrolls * C``)."""
+    advantage_norm: AdvantageNorm = "per_design"
+    """Advantages normalised per objective within each design group (per_design), or over the batch."""
+    minibatch_mode: MinibatchMode = "stratified"
+    """contexts: whole contexts per minibatch; stratified: a share of every context's trajectories."""
     cuda_graph: bool = False
-    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph
-    (one GPU only)."""
+    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph (one GPU)."""
     compile: bool = False
     """Run each minibatch's loss, forward and backward, through torch.compile (Inductor)."""
     fused_adam: bool = False
     """Adam's fused implementation: one multi-tensor kernel per step, the same arithmetic."""
 
     def __post_init__(self) -> None:
-        if self.advantage_norm not in ADVANTAGE_NORMS:
-            raise ValueError(
-                f"unknown advantage_norm {self.advantage_norm!r}; valid: {', '.join(ADVANTAGE_NORMS)}"
-            )
-        if self.minibatch_mode not in MINIBATCH_MODES:
-            raise ValueError(
-                f"unknown minibatch_mode {self.minibatch_mode!r}; valid: {', '.join(MINIBATCH_MODES)}"
-            )
+        check_choices(self)
 
 
 class PPOLoss(NamedTuple):

@@ -3,17 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, get_args
 
 import torch
 from torch import nn
 
-from mocha_torch.networks.hypernetwork import HyperActor, HyperCritic, check_head_init, hyper_param_count
+from mocha_torch.choices import check_choices
+from mocha_torch.networks.hypernetwork import HeadInit, HyperActor, HyperCritic, hyper_param_count
 from mocha_torch.networks.mlp import MLPActor, MLPCritic, matched_width
 
 Actor = HyperActor | MLPActor
 Critic = HyperCritic | MLPCritic
 
-ARCHITECTURES = ("mdh", "mlp")
+Architecture = Literal["mdh", "mlp"]
+ARCHITECTURES = get_args(Architecture)
 """``"mdh"``: the hypernetwork; ``"mlp"``: the parameter-matched MDMLP baseline."""
 
 
@@ -29,15 +32,11 @@ class NetworkSizes:
     """Hidden widths of the generated base policy and value networks."""
     mlp_hidden_layers: int = 3
     """Number of equal-width hidden layers of the MDMLP; the width matches the MDH's size."""
-    head_init: str = "zero"
-    """MDH head W at initialisation: zero (the paper's; every context starts with the same
-    Kaiming base network b) or random (the ablation of docs/ablations.md: each base layer's
-    block of W drawn like an ordinary linear layer on the embedding, scaled by that layer's
-    Kaiming standard deviation, so contexts start with different base networks of Kaiming
-    scale; the encoder and b are unchanged). The MDMLP has no head and ignores it."""
+    head_init: HeadInit = "zero"
+    """The MDH head W at initialisation: zero (the paper's) or random (the ablation, docs/ablations.md)."""
 
     def __post_init__(self) -> None:
-        check_head_init(self.head_init)
+        check_choices(self)
 
 
 def build_actor_critic(

@@ -10,6 +10,8 @@ docs/ablations.md) starts ``W`` random instead: see ``random_head_weight``.
 
 from __future__ import annotations
 
+from typing import Literal, get_args
+
 import torch
 from torch import Tensor, nn
 
@@ -27,7 +29,8 @@ from mocha_torch.networks.functional import (
 )
 from mocha_torch.networks.mlp import build_mlp
 
-HEAD_INITS = ("zero", "random")
+HeadInit = Literal["zero", "random"]
+HEAD_INITS = get_args(HeadInit)
 """Initialisation of the head's ``W``: ``"zero"`` (the paper's) or ``"random"`` (the ablation)."""
 
 

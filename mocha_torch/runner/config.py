@@ -21,8 +21,10 @@ from typing import Any
 import torch
 
 from mocha_torch.algorithm.mo_ppo import PPOConfig
+from mocha_torch.choices import check_choices
 from mocha_torch.files import read_text
-from mocha_torch.networks import ARCHITECTURES, NetworkSizes
+from mocha_torch.networks import NetworkSizes
+from mocha_torch.networks.factory import Architecture
 from mocha_torch.sim import MAX_COUNT
 
 FLOAT32_MAX = float(torch.finfo(torch.float32).max)
@@ -34,7 +36,7 @@ class TrainConfig:
 
     robot: str = "cheetah"
     """Robot to co-design: a built-in robot (envs.ROBOTS) or a robot file path/to/robot.py:NAME (docs/robots.md)."""
-    arch: str = "mdh"
+    arch: Architecture = "mdh"
     """Network: mdh (the hypernetwork) or mlp (the parameter-matched MDMLP baseline)."""
     steps: int = 3_000_000_000
     """Total environment steps (every world's control steps added up)."""
@@ -53,8 +55,7 @@ class TrainConfig:
     unrolls: int = 2
     """Unrolls collected per world, one after the other, before each PPO update."""
     epoch_iterations: int = 69
-    """Iterations per epoch: the (design, trade-off) grid is redrawn and every world reset
-    only at epoch boundaries; 0 means enough iterations to cover one full episode."""
+    """Iterations per epoch, after which the (design, trade-off) grid is redrawn and every world reset (0: one episode)."""
     warmup_epochs: int = 28
     """Epochs at the start that keep the first epoch's designs (their trade-offs are redrawn)."""
     network: NetworkSizes = field(default_factory=NetworkSizes)
@@ -74,8 +75,7 @@ class TrainConfig:
     eval_steps: int = 500
     """Episode length of the quick evaluation (the robot's own limit at most)."""
     mocha_eval_every: int = 276
-    """MOCHA's evaluation front (the non-dominated cell means of a fixed grid) every this many
-    iterations (0: never)."""
+    """MOCHA's evaluation front (non-dominated cell means of a fixed grid) every this many iterations (0: never)."""
     mocha_eval_designs: int = 16
     """Designs of MOCHA's evaluation grid, a fixed scrambled Sobol sample."""
     mocha_eval_tradeoffs: int = 16
@@ -83,18 +83,15 @@ class TrainConfig:
     mocha_eval_trials: int = 4
     """Rollouts of each cell of MOCHA's evaluation grid (500 steps, deterministic policy)."""
     cpu_threads: int = 1
-    """Torch CPU threads; 1 is fastest for the cpu preset's small networks beside Warp's
-    single-threaded CPU backend (0: torch's default)."""
+    """Torch CPU threads (0: torch's default); 1 suits small networks beside Warp's one-threaded CPU backend."""
     tf32: bool = False
     """Allow TF32 matmuls on the GPU (faster, a 10-bit mantissa in matrix products)."""
     bf16: bool = False
-    """The networks' hidden layers in bfloat16 (autocast) while training; outputs, generated
-    weights, values, the loss, parameters and Adam stay float32 (docs/performance.md)."""
+    """The networks' hidden layers in bfloat16 (autocast) while training; the rest float32 (docs/performance.md)."""
     collect_cuda_graph: bool = False
     """Replay each rollout's control steps from one captured CUDA graph (GPU only)."""
     collect_compile: bool = False
-    """Run the rollout's per-step torch work through torch.compile (needs a C++ compiler on
-    the CPU, Triton on the GPU)."""
+    """Run the rollout's per-step torch work through torch.compile (a C++ compiler on the CPU, Triton on the GPU)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -102,8 +99,7 @@ class TrainConfig:
         from envs import get_robot
 
         robot = get_robot(self.robot)
-        if self.arch not in ARCHITECTURES:
-            raise ValueError(f"unknown arch {self.arch!r}; choose one of: {', '.join(ARCHITECTURES)}")
+        check_choices(self)
         if self.device not in ("cpu", "cuda") and not self.device.startswith("cuda:"):
             raise ValueError(f"unknown device {self.device!r}; use cpu or cuda")
         for name in ("steps", "designs", "tradeoffs", "trials", "unroll", "unrolls", "eval_designs", "eval_partitions",
@@ -116,7 +112,7 @@ class TrainConfig:
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0 (0 switches it off), got {getattr(self, name)}")
         for name in ("network.encoder_hidden", "network.base_hidden"):
-            if any(width < 1 for width in _get(self, name)):
+            if not _get(self, name) or any(width < 1 for width in _get(self, name)):
                 raise ValueError(f"{name} widths must be positive integers, got {_get(self, name)}")
         for name, value in flatten(self.to_dict()).items():
             numbers = value if isinstance(value, tuple) else (value,)
@@ -370,11 +366,4 @@ def field_docs(cls) -> dict[str, str]:
     for node, after in zip(body, body[1:]):
         if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
             docs[node.target.id] = " ".join(str(after.value.value).split())
-    return docs
-
-
-def flat_docs() -> dict[str, str]:
-    docs = dict(field_docs(TrainConfig))
-    for group, cls in _nested(TrainConfig).items():
-        docs.update({f"{group}.{k}": v for k, v in field_docs(cls).items()})
     return docs
