@@ -23,7 +23,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from mocha_torch.cli import add_search_options, search_config
+from mocha_torch.cli import search_config
 from mocha_torch.plots import plot_front_curves, read_history
 from mocha_torch.runner.run import load_run
 from mocha_torch.search.design_front import ParetoConfig, design_front
@@ -74,9 +74,10 @@ def main() -> None:
     parser.add_argument("runs", nargs="+", type=run_arg, metavar="LABEL=RUN_DIR")
     parser.add_argument("-o", "--output", required=True, type=Path, help="the figure (.png)")
     parser.add_argument("--device", help="torch device for the rollouts (default: the run's, or cpu without a GPU)")
-    add_search_options(parser, ParetoConfig)
-    args = parser.parse_args()
-    cfg = search_config(args, ParetoConfig)
+    parser.add_argument("--constraint", dest="constraints", action="append", default=[], metavar="EXPR",
+                        help="a design constraint, as pareto's")
+    args, options = parser.parse_known_args()  # the rest are pareto's search options
+    cfg = search_config(args, ParetoConfig, options, prog="benchmarks/front_over_training.py")
     try:
         rows = {label: series(path, cfg, args.device) for label, path in args.runs}
     except ValueError as e:

@@ -10,6 +10,8 @@ from pathlib import Path
 RESUME_OPTIONS = ("steps", "progress")
 """Config fields that `train --resume` may change; every other field is the run's own."""
 VECTOR_OPTIONS = ("--design", "--tradeoff")
+CONFIG_COMMANDS = ("train", "pareto", "generalist")
+"""Commands whose config options (every field of their config dataclass) tyro parses."""
 
 
 def check_count(option: str, value: int, low: int = 1) -> None:
@@ -86,10 +88,8 @@ def train_config(robot: str, preset: str | None, config_file: str | None, option
 
     file_overrides = load_config_file(config_file) if config_file else {}
     base = resolve(robot, preset, file_overrides, {}, torch.cuda.is_available())
-    cfg = parse_options(TrainConfig, base, options, prog=f"{prog} {robot}",
+    cfg = parse_options(TrainConfig, base, options, prog=f"{prog} {robot}", hidden=("robot",),
                         description="Configuration (any field; defaults from the preset and the --config file).")
-    if cfg.robot != robot:
-        raise SystemExit(f"error: give the robot once, as train's first argument ({robot}), not also --robot {cfg.robot}")
     return cfg, {*file_overrides, *given_fields(cfg, base)}
 
 
@@ -166,8 +166,8 @@ def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) ->
 
     config = load_checkpoint(run / CHECKPOINT)["config"]
     saved = build_config(flatten(config))
-    given = given_fields(parse_options(TrainConfig, saved, options, prog=f"mocha-torch train {args.robot} --resume"),
-                         saved)
+    given = given_fields(parse_options(TrainConfig, saved, options, prog=f"mocha-torch train {args.robot} --resume",
+                                       hidden=("robot",)), saved)
     changed = [f"--{name.replace('_', '-')} {value} (the run has {was})"
                for name, (value, was) in given.items() if name not in RESUME_OPTIONS]
     if changed:
@@ -198,50 +198,33 @@ def cmd_export_design(args: argparse.Namespace) -> None:
         print(f"wrote {args.output}")
 
 
-def add_search_options(parser, cls) -> None:
-    """Command-line options for the fields of a search config dataclass; an option left out takes
-    its value from the preset (`search_config`)."""
-    import dataclasses
-
-    from mocha_torch.runner.config import field_docs
-    from mocha_torch.search.presets import preset_config
-
-    docs = field_docs(cls)
-    presets = {name: preset_config(cls, name) for name in cls.PRESETS}
-    for f in dataclasses.fields(cls):
-        if "option" in f.metadata:  # a repeatable text option (--constraint EXPR), the same in every preset
-            parser.add_argument(f.metadata["option"], dest=f.name, action="append", default=None,
-                                metavar=f.metadata["metavar"], help=docs.get(f.name, ""))
-            continue
-        values = {name: getattr(cfg, f.name) for name, cfg in presets.items()}
-        shown = {name: " ".join(map(str, v)) if isinstance(v, tuple) else v for name, v in values.items()}
-        default = (f"default {shown['gpu']}" if len(set(shown.values())) == 1
-                   else "default " + ", ".join(f"{name} {v}" for name, v in shown.items()))
-        kind = {"int": int, "float": float}.get(str(f.type), int)
-        many = {"nargs": "+"} if "tuple" in str(f.type) else {}
-        parser.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=kind, default=None, **many,
-                            help=f"{docs.get(f.name, '')} ({default})")
-
-
-def search_config(args, cls, preset: str | None = None):
+def search_config(args, cls, options: list[str], preset: str | None = None, prog: str | None = None):
     """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
-    for this machine), then the options `add_search_options` made that were given. Counts must
-    be positive and seeds non-negative (`check_count`); repeated options (`--constraint`) become tuples."""
+    for this machine) with `args.constraints`, then the search options in `options` (parsed by tyro;
+    `prog` names the command in its messages). Counts must be positive and seeds non-negative."""
     import dataclasses
 
+    from mocha_torch.runner.options import parse_options
     from mocha_torch.search.presets import default_device, preset_config, preset_name
 
-    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(cls) if getattr(args, f.name) is not None}
-    for name, value in given.items():
-        for number in (v for v in (value if isinstance(value, list) else [value]) if isinstance(v, int)):
-            check_count(f"--{name.replace('_', '-')}", number, 0 if name in ("seed", "seeds") else 1)
-        if isinstance(value, list):
-            given[name] = tuple(value)
     preset = preset or preset_name(getattr(args, "device", None) or default_device())
-    return preset_config(cls, preset, **given)
+    presets = {name: preset_config(cls, name) for name in cls.PRESETS}
+    differ = "; ".join(f"--{f.name.replace('_', '-')} " + ", ".join(f"{p} {getattr(c, f.name)}" for p, c in presets.items())
+                       for f in dataclasses.fields(cls) if len({getattr(c, f.name) for c in presets.values()}) > 1)
+    cfg = parse_options(cls, preset_config(cls, preset, constraints=tuple(args.constraints)), options,
+                        prog=prog or f"mocha-torch {args.command} {args.run_dir or 'RUN_DIR'}", hidden=("constraints",),
+                        description=f"Search options, defaults from the {preset} preset (docs/search.md). The presets "
+                                    f"differ in: {differ}.")
+    for f in dataclasses.fields(cls):
+        option, value = f"--{f.name.replace('_', '-')}", getattr(cfg, f.name)
+        if value == () and f.name != "constraints":
+            raise ValueError(f"{option} needs at least one value")
+        for number in (v for v in (value if isinstance(value, tuple) else (value,)) if type(v) is int):
+            check_count(option, number, 0 if f.name in ("seed", "seeds") else 1)
+    return cfg
 
 
-def _search_run(args, cls, first_option: str):
+def _search_run(args, cls, options: list[str], first_option: str):
     """The run of `pareto` / `generalist` and its search config, with the budget chosen printed."""
     from envs import get_robot
     from mocha_torch.runner.run import load_run
@@ -251,17 +234,17 @@ def _search_run(args, cls, first_option: str):
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     preset = preset_name(run.device)
-    cfg = search_config(args, cls, preset)
+    cfg = search_config(args, cls, options, preset)
     ConstraintSet(get_robot(run.config.robot), cfg.constraints)  # refuses an unreadable one before it is printed
     print(f"budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it", flush=True)
     return run, cfg
 
 
-def cmd_pareto(args) -> None:
+def cmd_pareto(args, options: list[str]) -> None:
     from mocha_torch.search.design_front import ParetoConfig, design_front
     from mocha_torch.search.reports import write_pareto
 
-    run, cfg = _search_run(args, ParetoConfig, "--pop-size")
+    run, cfg = _search_run(args, ParetoConfig, options, "--pop-size")
     # Files are rewritten after every seed but the last, so a search stopped later keeps them.
     result = design_front(run, cfg, on_seed=lambda partial: write_pareto(run, partial, tensorboard=False))
     out = write_pareto(run, result)
@@ -274,11 +257,11 @@ def cmd_pareto(args) -> None:
           f"spacing {dps['nsga3']['spacing']['mean']:.4g}; files in {out}")
 
 
-def cmd_generalist(args) -> None:
+def cmd_generalist(args, options: list[str]) -> None:
     from mocha_torch.search.generalist import GeneralistConfig, generalist
     from mocha_torch.search.reports import write_generalist
 
-    run, cfg = _search_run(args, GeneralistConfig, "--batch")
+    run, cfg = _search_run(args, GeneralistConfig, options, "--batch")
     result = generalist(run, cfg)
     out = write_generalist(run, result)
     hv = ", ".join(f"{k} {v:.4g}" for k, v in result["front_hypervolumes"].items())
@@ -452,24 +435,24 @@ def build_parser() -> argparse.ArgumentParser:
                        help="train one run per seed side by side in this process, into RUN_DIR/seedN "
                             "(default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
 
-    from mocha_torch.search.design_front import ParetoConfig
-    from mocha_torch.search.generalist import GeneralistConfig
-
     device_help = "torch device for the rollouts (default: the run's, or cpu without a GPU)"
     budget_help = ("Defaults: the gpu preset on a GPU, the cpu preset on the CPU (docs/search.md); options "
                    "override them.")
-    pareto = sub.add_parser("pareto", help="Design Pareto front of a trained run (NSGA-III), against random search",
-                            description="NSGA-III over (w~, d), scored by its archive front and its re-evaluated "
-                                        "Design Pareto set, against random search. " + budget_help)
-    pareto.add_argument("run_dir")
-    pareto.add_argument("--device", help=device_help)
-    add_search_options(pareto, ParetoConfig)
-    general = sub.add_parser("generalist", help="the generalist design (TuRBO) and the per-objective specialists",
-                             description="TuRBO over designs, maximising the hypervolume of each design's own "
-                                         "front. " + budget_help)
-    general.add_argument("run_dir")
-    general.add_argument("--device", help=device_help)
-    add_search_options(general, GeneralistConfig)
+    for name, about, description in (
+            ("pareto", "Design Pareto front of a trained run (NSGA-III), against random search",
+             "NSGA-III over (w~, d), scored by its archive front and its re-evaluated Design Pareto set, "
+             "against random search."),
+            ("generalist", "the generalist design (TuRBO) and the per-objective specialists",
+             "TuRBO over designs, maximising the hypervolume of each design's own front.")):
+        search = sub.add_parser(name, help=about, description=f"{description} {budget_help}", add_help=False,
+                                allow_abbrev=False, usage=f"mocha-torch {name} RUN_DIR [--device D] "
+                                                          f"[--constraint EXPR ...] [search options]")
+        search.add_argument("run_dir", nargs="?")
+        search.add_argument("-h", "--help", action="store_true", help="show this help, then the search options")
+        search.add_argument("--device", help=device_help)
+        search.add_argument("--constraint", dest="constraints", action="append", default=[], metavar="EXPR",
+                            help="a design constraint, e.g. 'bthigh + bshin <= 2.5' or 'mass < 30' (repeatable; "
+                                 "docs/search.md lists the quantities); every chosen design satisfies them all")
     evaluate = sub.add_parser("evaluate", help="vector return of one design and trade-off, with its standard error")
     evaluate.add_argument("run_dir")
     evaluate.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim")
@@ -550,13 +533,14 @@ def main(argv: list[str] | None = None) -> None:
         sys.stdout.reconfigure(errors="backslashreplace")
     parser = build_parser()
     args, unknown = parser.parse_known_args(_keep_vector_values(sys.argv[1:] if argv is None else argv))
-    if args.command == "train":  # what argparse did not take are config options, for tyro
+    if args.command in CONFIG_COMMANDS:  # what argparse did not take are config options, for tyro
+        first = "robot" if args.command == "train" else "run_dir"
         if args.help:
-            parser.commands["train"].print_help()
+            parser.commands[args.command].print_help()
             print()
-        elif args.robot is None:
-            parser.commands["train"].error("the following arguments are required: robot")
-        train_args, unknown = unknown + ["--help"] * args.help, []
+        elif getattr(args, first) is None:
+            parser.commands[args.command].error(f"the following arguments are required: {first}")
+        options, unknown = unknown + ["--help"] * args.help, []
     if unknown:  # argparse alone would print the top-level usage and no hint
         import difflib
 
@@ -565,15 +549,22 @@ def main(argv: list[str] | None = None) -> None:
         hint = f" (did you mean {close[0]}?)" if close else f"; mocha-torch {args.command} --help lists every option"
         command.error(f"unrecognized arguments: {' '.join(unknown)}{hint}")
     try:
+        if getattr(args, "help", False):  # tyro prints the config options and exits
+            if args.command == "train":
+                train_config(args.robot or "cheetah", args.preset, args.config, options)
+            from mocha_torch.search.design_front import ParetoConfig
+            from mocha_torch.search.generalist import GeneralistConfig
+
+            search_config(args, {"pareto": ParetoConfig, "generalist": GeneralistConfig}[args.command], options)
         if args.command == "train":
-            if args.help:
-                train_config(args.robot or "cheetah", args.preset, args.config, train_args)  # prints, exits
-            cmd_train(args, train_args)
+            cmd_train(args, options)
+        elif args.command in ("pareto", "generalist"):
+            {"pareto": cmd_pareto, "generalist": cmd_generalist}[args.command](args, options)
         elif args.command == "export-design":
             cmd_export_design(args)
         else:
-            {"pareto": cmd_pareto, "generalist": cmd_generalist, "evaluate": cmd_evaluate,
-             "render": cmd_render, "gallery": cmd_gallery, "explore": cmd_explore}[args.command](args)
+            {"evaluate": cmd_evaluate, "render": cmd_render, "gallery": cmd_gallery,
+             "explore": cmd_explore}[args.command](args)
     except SystemExit as e:
         raise (_one_line(e.code) if isinstance(e.code, str) else e) from None
     except ValueError as e:  # bad input: one clear line, no traceback

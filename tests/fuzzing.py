@@ -181,7 +181,7 @@ def assert_clear(outcome: Outcome, names: tuple[str, ...]) -> None:
     message = outcome.message
     if outcome.code == 2:  # argparse's usage and error, or tyro's box of a config option's error
         assert ("usage: mocha-torch" in message and ": error: " in message
-                or "╭" in message and "mocha-torch train" in message and "--help" in message), message
+                or "╭" in message and "mocha-torch " in message and "--help" in message), message
     else:
         assert outcome.code == 1 and message.startswith("error: ") and "\n" not in message, outcome
     assert any(n.lower() in message.lower() for n in names), f"the error names none of {names}: {message}"

@@ -280,10 +280,10 @@ def test_constraint_option_is_repeatable_and_reaches_both_configs() -> None:
     from mocha_torch.search.generalist import GeneralistConfig
 
     args = build_parser().parse_args(["pareto", "RUN", "--constraint", CUT, "--constraint", "mass < 30"])
-    cfg = search_config(args, ParetoConfig, "cpu")
+    cfg = search_config(args, ParetoConfig, [], "cpu")
     assert cfg.constraints == (CUT, "mass < 30") and cfg.describe().endswith(f"subject to {CUT} and mass < 30")
-    assert search_config(build_parser().parse_args(["pareto", "RUN"]), ParetoConfig, "cpu").constraints == ()
+    assert search_config(build_parser().parse_args(["pareto", "RUN"]), ParetoConfig, [], "cpu").constraints == ()
     args = build_parser().parse_args(["generalist", "RUN", "--constraint", "asymmetry <= 0.1"])
-    cfg = search_config(args, GeneralistConfig, "gpu")
+    cfg = search_config(args, GeneralistConfig, [], "gpu")
     assert cfg.constraints == ("asymmetry <= 0.1",) and cfg.describe().startswith("SCBO batches")
     assert "--constraint EXPR" in build_parser().commands["generalist"].format_help()

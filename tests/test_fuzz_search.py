@@ -52,8 +52,8 @@ def search_options(cls) -> list[st.SearchStrategy[tuple]]:
     """A generated value for each command-line option of search config `cls`, and `--device`."""
     options = [option("--device", DEVICES.map(lambda v: [v]), "device")]
     for f in dataclasses.fields(cls):
-        if "option" in f.metadata:
-            options.append(option(f.metadata["option"], CONSTRAINTS.map(lambda v: [v]), "constraint"))
+        if f.name == "constraints":  # --constraint EXPR, repeatable
+            options.append(option("--constraint", CONSTRAINTS.map(lambda v: [v]), "constraint"))
             continue
         flag, values = f"--{f.name.replace('_', '-')}", number_texts(VALID[f.name])
         many = st.lists(values, max_size=3) if "tuple" in str(f.type) else values.map(lambda v: [v])

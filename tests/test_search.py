@@ -320,14 +320,16 @@ def test_generalist_tradeoffs_dirichlet_draws_then_the_corners() -> None:
 # ----------------------------------------------------------------------------- presets
 
 
-def _search_args(*options: str):
-    from mocha_torch.cli import build_parser
+def _pareto_config(*options: str, preset: str | None = None):
+    """`mocha-torch pareto RUN_DIR OPTIONS`'s search config."""
+    from mocha_torch.cli import build_parser, search_config
+    from mocha_torch.search.design_front import ParetoConfig
 
-    return build_parser().parse_args(["pareto", "RUN_DIR", *options])
+    args, rest = build_parser().parse_known_args(["pareto", "RUN_DIR", *options])
+    return search_config(args, ParetoConfig, rest, preset)
 
 
 def test_presets_follow_the_device_and_options_override_them(monkeypatch) -> None:
-    from mocha_torch.cli import search_config
     from mocha_torch.search.design_front import ParetoConfig
     from mocha_torch.search.generalist import GeneralistConfig
     from mocha_torch.search.presets import preset_config, preset_name
@@ -342,22 +344,26 @@ def test_presets_follow_the_device_and_options_override_them(monkeypatch) -> Non
     assert preset_name("cpu") == "cpu" and preset_name(torch.device("cuda:1")) == "gpu"
 
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    assert search_config(_search_args(), ParetoConfig) == cpu
+    assert _pareto_config() == cpu
     monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
-    assert search_config(_search_args(), ParetoConfig) == gpu
-    assert search_config(_search_args("--device", "cpu"), ParetoConfig) == cpu
-    overridden = search_config(_search_args("--device", "cpu", "--pop-size", "32", "--seeds", "1", "2"), ParetoConfig)
+    assert _pareto_config() == gpu
+    assert _pareto_config("--device", "cpu") == cpu
+    overridden = _pareto_config("--device", "cpu", "--pop-size", "32", "--seeds", "1", "2")
     assert overridden == preset_config(ParetoConfig, "cpu", pop_size=32, seeds=(1, 2))
-    assert search_config(_search_args("--steps", "50"), ParetoConfig, "cpu").steps == 50
+    assert _pareto_config("--steps", "50", preset="cpu").steps == 50
     with pytest.raises(ValueError, match="--generations must be a positive integer, got 0"):
-        search_config(_search_args("--generations", "0"), ParetoConfig)
+        _pareto_config("--generations", "0")
 
 
-def test_pareto_help_names_both_presets_defaults() -> None:
-    from mocha_torch.cli import build_parser
+def test_pareto_help_names_both_presets_defaults(capsys) -> None:
+    from mocha_torch.cli import build_parser, search_config
+    from mocha_torch.search.design_front import ParetoConfig
 
-    text = build_parser().commands["pareto"].format_help()
-    assert "default gpu 1024, cpu 128" in " ".join(text.split())
+    with pytest.raises(SystemExit) as done:
+        search_config(build_parser().parse_args(["pareto"]), ParetoConfig, ["--help"], "cpu")
+    assert done.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "The presets differ in: --pop-size gpu 1024, cpu 128; --generations gpu 32, cpu 8" in text
 
 
 # ----------------------------------------------------------------------------- TuRBO

@@ -91,10 +91,10 @@ def test_without_a_gpu_the_cpu_budget_is_chosen_and_printed(run_dir, command, ca
     from mocha_torch.search.presets import preset_config
 
     cls, option = {"pareto": (ParetoConfig, "--pop-size"), "generalist": (GeneralistConfig, "--batch")}[command]
-    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, option)
+    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, [], option)
     assert cfg == preset_config(cls, "cpu")
     assert capsys.readouterr().out == f"budget (cpu): {cfg.describe()}; pass {option} etc. to change it\n"
-    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir), "--steps", "7"]), cls, option)
+    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, ["--steps", "7"], option)
     assert cfg == preset_config(cls, "cpu", steps=7) and "of 7 steps" in capsys.readouterr().out
 
 

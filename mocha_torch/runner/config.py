@@ -7,14 +7,11 @@ saved in every run directory.
 
 from __future__ import annotations
 
-import ast
 import dataclasses
 import difflib
-import inspect
 import json
 import math
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -355,15 +352,3 @@ def resolve(robot: str, preset: str | None, file_overrides: dict[str, Any], cli_
                          f"{robot!r}; drop \"robot\" from the file or train {file_overrides['robot']}")
     merged = {"robot": robot, **PRESETS[preset], **file_overrides, **cli_overrides}
     return build_config(merged)
-
-
-@lru_cache(maxsize=None)
-def field_docs(cls) -> dict[str, str]:
-    """The docstring written under each field of dataclass `cls`."""
-    tree = ast.parse(inspect.getsource(cls))
-    body = tree.body[0].body
-    docs = {}
-    for node, after in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(after, ast.Expr) and isinstance(after.value, ast.Constant):
-            docs[node.target.id] = " ".join(str(after.value.value).split())
-    return docs

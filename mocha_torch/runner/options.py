@@ -10,7 +10,7 @@ yes, no), as in the JSON config files. Layer widths are tyro's: `--network.base-
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 Config = TypeVar("Config")
 
@@ -55,16 +55,21 @@ def _registry():
     return tyro, registry
 
 
-def parse_options(cls: type[Config], default: Config, args: list[str], prog: str, description: str = "") -> Config:
-    """`default` with the options in `args` applied. On a malformed option or `--help`, tyro prints
-    the error or the help and exits; a ValueError of the config's own checks reaches the caller
-    (tyro would box it), since tyro builds an unchecked twin of `cls` that is checked afterwards."""
+def parse_options(cls: type[Config], default: Config, args: list[str], prog: str, description: str = "",
+                  hidden: tuple[str, ...] = ()) -> Config:
+    """`default` with the options in `args` applied; the fields in `hidden` get no option (the
+    command takes them otherwise). On a malformed option or `--help`, tyro prints the error or the
+    help and exits; a ValueError of the config's own checks reaches the caller (tyro would box
+    it), since tyro fills an unchecked twin of `cls` that is checked afterwards."""
     tyro, registry = _registry()
-    unchecked = type(cls.__name__, (cls,), {"__post_init__": lambda self: None, "__doc__": cls.__doc__,
-                                            "__module__": cls.__module__})
-    parsed = tyro.cli(unchecked, default=default, args=args, prog=prog, description=description, registry=registry,
-                      config=(tyro.conf.FlagConversionOff,))
-    return cls(**{f.name: getattr(parsed, f.name) for f in dataclasses.fields(cls)})
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    twin = type(cls.__name__, (cls,), {
+        "__post_init__": lambda self: None, "__doc__": cls.__doc__, "__module__": cls.__module__,
+        "__annotations__": {name: Annotated[fields[name].type, tyro.conf.Suppress] for name in hidden},
+        **{name: dataclasses.field(default=getattr(default, name)) for name in hidden}})
+    parsed = tyro.cli(dataclasses.dataclass(twin), default=default, args=args, prog=prog, description=description,
+                      registry=registry, config=(tyro.conf.FlagConversionOff,))
+    return cls(**{name: getattr(parsed, name) for name in fields})
 
 
 def to_options(overrides: dict[str, Any]) -> list[str]:

@@ -19,7 +19,7 @@ candidates only.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -50,11 +50,9 @@ class ParetoConfig:
     }
 
     pop_size: int = 1024
-    """NSGA-III population, offspring per generation and Riesz reference directions; every
-    batch of pop_size x trials worlds is one batched rollout."""
+    """NSGA-III population, offspring per generation and Riesz reference directions (one batched rollout each)."""
     generations: int = 32
-    """Batches of pop_size evaluations: the initial population, then generations - 1 generations
-    of offspring. Random search gets pop_size x generations evaluations too."""
+    """Batches of pop_size evaluations (the first the initial population); random search gets as many."""
     trials: int = 1
     """Rollouts per candidate (reset noise differs); the objective is their mean return."""
     eval_points: int = 100
@@ -63,9 +61,8 @@ class ParetoConfig:
     """One search per seed; with several, the summary gives mean and standard deviation."""
     steps: int = 500
     """Episode length of every rollout."""
-    constraints: tuple[str, ...] = field(default=(), metadata={"option": "--constraint", "metavar": "EXPR"})
-    """Design constraint, e.g. 'bthigh + bshin <= 2.5' or 'mass < 30' (repeatable; docs/search.md lists the
-    quantities); every design of the fronts satisfies them all."""
+    constraints: tuple[str, ...] = ()
+    """Design constraints, e.g. 'bthigh + bshin <= 2.5' (docs/search.md); every design of the fronts satisfies them."""
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch pareto` prints it."""

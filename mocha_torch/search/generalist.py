@@ -16,7 +16,7 @@ are the best feasible evaluated designs.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -52,8 +52,7 @@ class GeneralistConfig:
     budget: int = 1024
     """At most this many designs in all; TuRBO stops sooner when its trust region collapses."""
     tradeoffs: int = 32
-    """Trade-offs of each design's front during the search: tradeoffs - n_obj Dirichlet(1) draws,
-    then the simplex corners."""
+    """Trade-offs of each design's front during the search (Dirichlet(1) draws, then the simplex corners)."""
     trials: int = 1
     """Rollouts per (design, trade-off)."""
     steps: int = 200
@@ -64,9 +63,8 @@ class GeneralistConfig:
     """Episode length of the chosen designs' re-evaluated fronts."""
     seed: int = 0
     """TuRBO's seed."""
-    constraints: tuple[str, ...] = field(default=(), metadata={"option": "--constraint", "metavar": "EXPR"})
-    """Design constraint, e.g. 'bthigh + bshin <= 2.5' or 'mass < 30' (repeatable; docs/search.md lists the
-    quantities); the search becomes SCBO and the chosen designs satisfy them all."""
+    constraints: tuple[str, ...] = ()
+    """Design constraints, e.g. 'bthigh + bshin <= 2.5' (docs/search.md): the search becomes SCBO."""
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch generalist` prints it."""
