@@ -9,7 +9,7 @@ worlds reported diverged, contact/constraint overflow (`env.check_overflow()`), 
 process's resident memory (RSS). Prints a summary table; exits 1 on any non-finite value or
 overflow.
 
-    python benchmarks/soak.py --minutes 20                  # CPU, the lead's long run
+    python benchmarks/soak.py --minutes 20                  # CPU, the long run
     python benchmarks/soak.py --minutes 1 --worlds 32       # a quick check
     python benchmarks/soak.py --minutes 60 --device cuda --worlds 4096
 """
