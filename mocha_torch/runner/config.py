@@ -281,23 +281,6 @@ def build_config(overrides: dict[str, Any]) -> TrainConfig:
     return TrainConfig(**top)
 
 
-def changed_fields(overrides: dict[str, Any], config: dict[str, Any]) -> dict[str, tuple[Any, Any]]:
-    """`{name: (given, saved)}` for the flat `overrides` whose value, read as the field's type,
-    differs from the saved (nested) `config`'s; a value equal to the saved one is no change."""
-    saved = flatten(config)
-    changed = {}
-    for name, value in overrides.items():
-        if name not in saved:
-            continue
-        try:
-            same = _coerce(value, saved[name], name) == _coerce(saved[name], saved[name], name)
-        except ValueError:  # not even of the field's type
-            same = False
-        if not same:
-            changed[name] = (value, saved[name])
-    return changed
-
-
 def _default(f: dataclasses.Field) -> Any:
     return f.default_factory() if f.default is dataclasses.MISSING else f.default
 
