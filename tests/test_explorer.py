@@ -86,6 +86,23 @@ def selection_after(page, before: str) -> str:
     return page.inner_text("#selection-count")
 
 
+def double_click_clears(page, x: float, y: float, tries: int = 3) -> bool:
+    """A double-click at (x, y) clears the selection. Plotly takes two clicks as one double-click
+    only within 300 ms of its own clock; on a loaded machine the browser may see them further
+    apart, so the double-click is tried again (a selection that never clears still fails)."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    for _ in range(tries):
+        page.mouse.dblclick(x, y)
+        try:
+            page.wait_for_function("document.getElementById('selection-count').textContent.startsWith('no selection')",
+                                   timeout=5000)
+            return True
+        except PlaywrightTimeout:
+            pass
+    return False
+
+
 def assert_panel_shows(page, entry: dict, links) -> None:
     scales = page.eval_on_selector_all("#detail td.scale", "cells => cells.map(c => c.textContent)")
     assert scales == [f"{entry[f'scale_{n}']:.3f}" for n in links]
@@ -141,8 +158,7 @@ def test_page_in_chromium_offline_linked_and_clickable(browser, page_file, run_d
     page.mouse.move(box["x"] + box["width"] - 8, box["y"] + box["height"] - 8, steps=5)
     page.mouse.up()
     assert selection_after(page, "2 selected") == f"{len(entries)} selected"
-    page.mouse.dblclick(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
-    assert selection_after(page, f"{len(entries)} selected").startswith("no selection")
+    assert double_click_clears(page, box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     page.locator("#parcoords").scroll_into_view_if_needed()
     axis = page.locator("#parcoords .axis-brush").first.bounding_box()  # the first link's scale
     page.mouse.move(axis["x"] + axis["width"] / 2, axis["y"] + 0.05 * axis["height"])
