@@ -212,14 +212,33 @@ def flat_fields(cls=TrainConfig, prefix: str = "") -> dict[str, dataclasses.Fiel
     return out
 
 
+TRUE_WORDS, FALSE_WORDS = ("true", "1", "yes"), ("false", "0", "no")
+
+
+def read_bool(text: str) -> bool:
+    """`true` / `false` in any case, or 1, 0, yes, no; a ValueError for anything else."""
+    if text.lower() not in TRUE_WORDS + FALSE_WORDS:
+        raise ValueError(f"{text!r} is not true or false")
+    return text.lower() in TRUE_WORDS
+
+
+def read_int(text: str) -> int:
+    """A whole number: `12`, `-3` or `3e8`; a ValueError for `2.5`, `1e-3`, inf or text."""
+    try:
+        value = float(text) if "e" in text.lower() else int(text)
+        if isinstance(value, float) and not value.is_integer():  # inf and nan too
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"{text!r} is not a whole number (like 8 or 3e8)") from None
+    return int(value)
+
+
 def _coerce(value: Any, like: Any, name: str) -> Any:
     """Convert a JSON or command-line value to the type of the field's default."""
     try:
         if isinstance(like, bool):
             if isinstance(value, str):
-                if value.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError
-                return value.lower() in ("true", "1", "yes")
+                return read_bool(value)
             if value not in (True, False):  # 0 and 1 too, but not 5 or 0.5
                 raise ValueError
             return bool(value)
@@ -247,7 +266,7 @@ def _coerce_number(value: Any, like: Any) -> Any:
         if isinstance(value, bool):
             raise ValueError
         if isinstance(value, str):
-            value = float(value) if "e" in value.lower() else int(value)
+            return read_int(value)
         if isinstance(value, float) and not value.is_integer():
             raise ValueError
         return int(value)

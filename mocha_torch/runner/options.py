@@ -14,29 +14,11 @@ from typing import Annotated, Any, TypeVar
 
 Config = TypeVar("Config")
 
-TRUE, FALSE = ("true", "1", "yes"), ("false", "0", "no")
-
-
-def read_int(text: str) -> int:
-    """A whole number: `12`, `-3` or `3e8`; a ValueError for `2.5`, `1e-3` or text."""
-    try:
-        value = float(text) if "e" in text.lower() else int(text)
-        if isinstance(value, float) and not value.is_integer():  # inf and nan too
-            raise ValueError
-    except ValueError:
-        raise ValueError(f"{text!r} is not a whole number (like 8 or 3e8)") from None
-    return int(value)
-
-
-def read_bool(text: str) -> bool:
-    if text.lower() not in TRUE + FALSE:
-        raise ValueError(f"{text!r} is not true or false")
-    return text.lower() in TRUE
-
-
 def _registry():
     import tyro
     from tyro.constructors import ConstructorRegistry, PrimitiveConstructorSpec
+
+    from mocha_torch.runner.config import read_bool, read_int
 
     registry = ConstructorRegistry()
 
