@@ -3,8 +3,8 @@
   python benchmarks/profile_iteration.py [--robot cheetah] [--preset paper] [any train option] [--top 15] [--out DIR]
 
 Uses the training configuration of `--preset` (paper on a GPU) with any of `mocha-torch train`'s
-config options over it (the same options, e.g. `--arch mlp`, `--collect-cuda-graph true
---ppo.cuda-graph true`). Prints, for the collection and for the PPO update separately, the wall
+config options over it (the same options, e.g. `--arch mlp`, `--speed.collect-cuda-graph true
+--speed.update-cuda-graph true`). Prints, for the collection and for the PPO update separately, the wall
 time, the summed GPU kernel time (less than the wall time where the GPU waits on the host:
 launches, Python) and the kernels that take the most GPU time. With the CUDA graphs on, the
 captured rollout and update (both captured during the warm-up iterations) are profiled.
@@ -16,6 +16,7 @@ kind, their time, and the time the GPU ran none).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import tempfile
 import time
@@ -102,9 +103,8 @@ def main() -> None:
         trainer = Trainer(cfg, run_dir)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
-        print(f"{args.robot} {cfg.arch} tf32={cfg.tf32} graphs={cfg.collect_cuda_graph} compile={cfg.ppo.compile} "
-              f"fused_adam={cfg.ppo.fused_adam} bf16={cfg.bf16} collect_compile={cfg.collect_compile}: "
-              f"{cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
+        speed = " ".join(f"{name}={on}" for name, on in dataclasses.asdict(cfg.speed).items())
+        print(f"{args.robot} {cfg.arch} {speed}: {cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)
         profiled(lambda: trainer.ppo.update(trainer.collector.storage, trainer.contexts), device, "update", args.top, args.out)

@@ -8,20 +8,22 @@
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
-                                  [--stages env,train] [--preset paper|paper-fast|cpu] [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
-                                  [--archs mdh,mlp] [--stages seeds --seeds 1 2 4 8]
+                                  [--stages env,train] [--preset paper|paper-fast|cpu]
+                                  [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
+                                  [--archs mdh,mlp] [--stages seeds --seeds 1 2 4 8] [TRAIN OPTIONS]
 
-Training stages use the preset's configuration (MOCHA's recipe for paper) with the
-number of trials per context C chosen to give the world count: worlds = M * K * C.
+Training stages use the preset's configuration (MOCHA's recipe for paper), with any of
+`mocha-torch train`'s config options given after the benchmark's own (`--ppo.epochs 2`), and
+the number of trials per context C chosen to give the world count: worlds = M * K * C.
 `--variants` times the training stages in several configurations in one process, so their ratios
-are between runs on the same card: `fp32`, `tf32` (TF32 matmuls) and `graphs` (TF32 with the
-captured rollout and PPO update, `collect_cuda_graph` and `ppo.cuda_graph`; GPU only) and
-`compiled` (`graphs` with the update's loss through torch.compile, `ppo.compile`), `fused`
-(`compiled` with the fused Adam, `ppo.fused_adam`), `fast` (the `paper-fast` preset's flags: the
-captured, compiled rollout and update with the fused Adam, in float32) and `fast_tf32_bf16`
-(`fast` with TF32 matmuls and the networks' hidden layers in bf16). Keys of a
-variant other than fp32 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP
-are those of the last variant given.
+are between runs on the same card. Each variant is a set of train options (`VARIANTS`, the
+speed switches of `TrainConfig.speed`, docs/performance.md): `fp32` (none), `tf32` (TF32
+matmuls), `graphs` (TF32 with the captured rollout and PPO update; GPU only), `compiled` (`graphs`
+with the update's loss through torch.compile), `fused` (`compiled` with the fused Adam), `fast`
+(the `paper-fast` preset's switches: the captured, compiled rollout and update with the fused
+Adam, in float32) and `fast_tf32_bf16` (`fast` with TF32 matmuls and the networks' hidden
+layers in bf16). The JSON records each variant's options. Keys of a variant other than fp32
+end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
 Steps are control steps of every world (one physics step each, for both robots).
@@ -31,6 +33,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
 import time
 
@@ -39,7 +42,9 @@ import torch
 import mocha_torch as mt
 from mocha_torch.env import SimConfig
 from mocha_torch.networks import ARCHITECTURES
-from mocha_torch.runner.config import PRESETS, resolve
+from mocha_torch.cli import train_config
+from mocha_torch.runner.config import PRESETS
+from mocha_torch.runner.options import to_options
 from mocha_torch.system import device_name, versions
 
 
@@ -106,12 +111,26 @@ def memory_gib(device: torch.device) -> float:
     return (torch.cuda.max_memory_allocated(device) + wp.get_mempool_used_mem_high(f"cuda:{device.index or 0}")) / 2**30
 
 
-_GRAPHS = {"tf32": True, "collect_cuda_graph": True, "ppo.cuda_graph": True}
-_COMPILED = {**_GRAPHS, "ppo.compile": True}
-_FUSED = {**_COMPILED, "ppo.fused_adam": True}
-VARIANTS = {"fp32": {}, "tf32": {"tf32": True}, "graphs": _GRAPHS, "compiled": _COMPILED, "fused": _FUSED,
-            "fast": PRESETS["paper-fast"], "fast_tf32_bf16": {**PRESETS["paper-fast"], "tf32": True, "bf16": True}}
-"""The training configurations `--variants` picks from: config overrides of the preset."""
+_GRAPHS = "--speed.tf32 true --speed.collect-cuda-graph true --speed.update-cuda-graph true"
+_COMPILED = f"{_GRAPHS} --speed.update-compile true"
+_FAST = shlex.join(to_options(PRESETS["paper-fast"]))
+VARIANTS = {"fp32": "", "tf32": "--speed.tf32 true", "graphs": _GRAPHS, "compiled": _COMPILED,
+            "fused": f"{_COMPILED} --speed.fused-adam true", "fast": _FAST,
+            "fast_tf32_bf16": f"{_FAST} --speed.tf32 true --speed.bf16 true"}
+"""The training configurations `--variants` picks from: `mocha-torch train` options over the preset."""
+
+
+def training_config(robot: str, preset: str, device: torch.device, variant: str, options: list[str],
+                    worlds: int | None = None, arch: str = "mdh"):
+    """The training stages' config: the preset with the variant's and the command line's train
+    options, with C trials per context chosen to give `worlds` worlds (the preset's if None)."""
+    base = ["--device", str(device), "--arch", arch, "--progress", "false", "--eval-every", "0",
+            "--mocha-eval-every", "0", *shlex.split(VARIANTS[variant]), *options]
+    cfg, _ = train_config(robot, preset, None, base, prog="benchmarks/throughput.py")
+    if worlds is None:
+        return cfg
+    trials = max(1, worlds // (cfg.designs * cfg.tradeoffs))
+    return train_config(robot, preset, None, [*base, "--trials", str(trials)], prog="benchmarks/throughput.py")[0]
 
 
 def suffix(variant: str) -> str:
@@ -120,7 +139,7 @@ def suffix(variant: str) -> str:
 
 
 def measure_training(robot: str, worlds: int, device: torch.device, repeats: int, preset: str,
-                     variant: str = "fp32", archs: tuple[str, ...] = ARCHITECTURES) -> dict:
+                     variant: str = "fp32", archs: tuple[str, ...] = ARCHITECTURES, options: list[str] = ()) -> dict:
     """(c) rollout (with the MDH) and (d) full-iteration env steps/s for each of `archs`; keys
     end in `suffix(variant)`."""
     import tempfile
@@ -129,11 +148,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
 
     row = {}
     for arch in archs:
-        probe = resolve(robot, preset, {}, {"device": str(device)}, device.type == "cuda")
-        per_context = probe.designs * probe.tradeoffs
-        trials = max(1, worlds // per_context)
-        cfg = resolve(robot, preset, {}, {"device": str(device), "arch": arch, "trials": trials, "progress": False,
-                                          "eval_every": 0, "mocha_eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
+        cfg = training_config(robot, preset, device, variant, list(options), worlds, arch)
         if device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
         with tempfile.TemporaryDirectory() as run_dir:
@@ -169,7 +184,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
 
 
 def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, preset: str, variant: str,
-                  arch: str, counts: list[int]) -> dict:
+                  arch: str, counts: list[int], options: list[str] = ()) -> dict:
     """Full iterations of S runs trained side by side in this process (`train --seeds`), each of
     `worlds` worlds, for each S of `counts` (1 first): aggregate env steps/s, its ratio to S = 1,
     and peak memory."""
@@ -178,10 +193,7 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
     from mocha_torch.runner.seeds import side_by_side, start_seeds
     from mocha_torch.runner.trainer import train_iterations
 
-    probe = resolve(robot, preset, {}, {"device": str(device)}, device.type == "cuda")
-    trials = max(1, worlds // (probe.designs * probe.tradeoffs))
-    cfg = resolve(robot, preset, {}, {"device": str(device), "arch": arch, "trials": trials, "progress": False,
-                                      "eval_every": 0, "mocha_eval_every": 0, **VARIANTS[variant]}, device.type == "cuda")
+    cfg = training_config(robot, preset, device, variant, list(options), worlds, arch)
     row, tag = {}, f"{arch}{suffix(variant)}"
     for count in sorted({1, *counts}):
         if device.type == "cuda":
@@ -232,7 +244,7 @@ def main() -> None:
                         help="stage seeds: S runs trained side by side in one process (train --seeds), for each "
                              "S given, with each variant and arch; e.g. --stages seeds --seeds 1 2 4 8")
     parser.add_argument("--json", help="write the results here")
-    args = parser.parse_args()
+    args, options = parser.parse_known_args()  # the rest are train's config options
     device = torch.device(args.device)
     gpu = device.type == "cuda"
     worlds = args.worlds or ([4096, 16384, 65536] if gpu else [64, 256])
@@ -249,7 +261,7 @@ def main() -> None:
     preset = args.preset or ("paper" if gpu else "cpu")
     for variant in variants:  # refused by the config's own checks (graphs on the CPU) before anything runs
         try:
-            resolve(robots[0], preset, {}, {"device": str(device), **VARIANTS[variant]}, gpu)
+            training_config(robots[0], preset, device, variant, options)
         except ValueError as e:
             parser.error(f"--variants {variant}: {e}")
     rows = []
@@ -260,13 +272,15 @@ def main() -> None:
                 row |= measure(r, n, device, steps, args.repeats, min(args.designs, n), sim)
             if "train" in stages:
                 for variant in variants:
-                    row |= measure_training(r, n, device, args.repeats, preset, variant, archs)
+                    row |= measure_training(r, n, device, args.repeats, preset, variant, archs, options)
             if "seeds" in stages:
                 for variant in variants:
                     for arch in archs:
-                        row |= measure_seeds(r, n, device, args.repeats, preset, variant, arch, args.seeds or [1, 2, 4, 8])
+                        row |= measure_seeds(r, n, device, args.repeats, preset, variant, arch, args.seeds or [1, 2, 4, 8],
+                                             options)
             rows.append(row)
-    result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "rows": rows}
+    result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "preset": preset,
+              "variants": {v: shlex.join([*shlex.split(VARIANTS[v]), *options]) for v in variants}, "rows": rows}
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)

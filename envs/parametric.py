@@ -59,12 +59,18 @@ class Site:
 
 
 @dataclass(frozen=True)
-class Link:
-    """A scalable body: one capsule, one actuated hinge, placed at `pos` in its parent's frame."""
+class Placed:
+    """A body named `name`, placed at `pos` in the frame of body `parent`."""
 
     name: str
     parent: str
     pos: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class Link(Placed):
+    """A scalable body: one capsule, one actuated hinge, placed at `pos` in its parent's frame."""
+
     joint: Joint
     geom: Capsule
     gear: float
@@ -72,12 +78,9 @@ class Link:
 
 
 @dataclass(frozen=True)
-class Tip:
+class Tip(Placed):
     """A massless body at the end of a link, holding one site (a toe); its position scales with the link."""
 
-    name: str
-    parent: str
-    pos: tuple[float, float, float]
     site: str
 
 

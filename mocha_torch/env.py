@@ -121,7 +121,7 @@ class MochaEnv:
         batch = compile_designs(self.robot, unique)
         inverse = torch.as_tensor(inverse.reshape(-1), device=self.device)
         self.sim.write_designs(batch, inverse)
-        # in place: a captured rollout (TrainConfig.collect_cuda_graph) reads these addresses
+        # in place: a captured rollout (TrainConfig.speed.collect_cuda_graph) reads these addresses
         self.designs.copy_(d)
         self.start_qpos.copy_(torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse])
 

@@ -38,11 +38,11 @@ def ppo_cfg(**fields) -> PPOConfig:
     return PPOConfig(**{"minibatch_mode": "contexts", "minibatches": 4, **fields})
 
 
-def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0) -> MOPPO:
-    """MOPPO over tiny networks, reproducibly initialised."""
+def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0, **speed) -> MOPPO:
+    """MOPPO over tiny networks, reproducibly initialised; ``speed``: its speed switches."""
     torch.manual_seed(init_seed)
     actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    return MOPPO(actor, critic, cfg or ppo_cfg(), M, K, C, "cpu", seed=seed)
+    return MOPPO(actor, critic, cfg or ppo_cfg(), M, K, C, "cpu", seed=seed, **speed)
 
 
 def make_contexts() -> torch.Tensor:
@@ -326,14 +326,14 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
-    """``ppo.compile`` (torch.compile of the minibatch loss, forward and backward) against the
+    """``compile_loss`` (``speed.update_compile``: torch.compile of the minibatch loss, forward and backward) against the
     plain path: the loss terms and the clipped gradient of one step on a fixed minibatch, then
     the parameters after a whole update, within float tolerance."""
     from torch._dynamo.utils import counters
 
     contexts = make_contexts()
     storage = rollout(make_algo(arch), contexts, seed=1)  # leaves both generators below untouched
-    plain, compiled = make_algo(arch), make_algo(arch, ppo_cfg(compile=True))
+    plain, compiled = make_algo(arch), make_algo(arch, compile_loss=True)
     batch = plain.prepare(storage, contexts)
     mb = batch.select(torch.arange(G // ppo_cfg().minibatches))  # the update's minibatch shape
     noise = torch.randn(mb.u.shape, generator=torch.Generator().manual_seed(3))
@@ -354,10 +354,10 @@ def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_fused_adam_update_matches_foreach(arch: str) -> None:
-    """``ppo.fused_adam``: a whole update with the fused Adam kernel against the default one."""
+    """``fused_adam`` (``speed.fused_adam``): a whole update with the fused Adam kernel against the default one."""
     contexts = make_contexts()
     storage = rollout(make_algo(arch), contexts, seed=1)
-    plain, fused = make_algo(arch), make_algo(arch, ppo_cfg(fused_adam=True))
+    plain, fused = make_algo(arch), make_algo(arch, fused_adam=True)
     assert fused.optimizer.param_groups[0]["fused"] and not plain.optimizer.param_groups[0]["fused"]
     updates = [algo.update(storage, contexts) for algo in (plain, fused)]
     for key in updates[0]:
@@ -376,7 +376,7 @@ def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     first.optimizer.param_groups[0]["lr"] = 1e-3  # a schedule's change must survive too
     state = copy.deepcopy(first.state_dict())
     for group in state["optimizer"]["param_groups"]:
-        group["capturable"] = group["fused"] = True  # as a --ppo.cuda-graph / fused-Adam run saves it:
+        group["capturable"] = group["fused"] = True  # as a --speed.update-cuda-graph / fused-Adam run saves it:
         # this run's settings must win
 
     second = make_algo(arch, init_seed=5, seed=123)  # other weights, other generator

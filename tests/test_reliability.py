@@ -9,6 +9,7 @@ and is a row of docs/reliability.md. Regenerate the document's tables after edit
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import random
@@ -35,7 +36,7 @@ from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from mocha_torch.env import SimConfig  # noqa: E402
-from mocha_torch.runner.config import build_config  # noqa: E402
+from mocha_torch.runner.config import SpeedConfig, build_config, flatten  # noqa: E402
 from tiny_run import D6, TINY_OPTIONS, TINY_STEPS, W3, one_entry_front, snapshot, tiny_config  # noqa: E402
 from toy_env import SMALL_RECIPE, ToyEnv  # noqa: E402
 
@@ -125,8 +126,9 @@ CORRUPT: dict[str, tuple[str, Any, str, str]] = {
                 "is damaged: its 'dims' is NoneType, not dict", "resume from an earlier checkpoint_<iteration>.pt"),
     "nan-weight": ("NaN in an actor weight", _edited_checkpoint(lambda s: s["ppo"]["actor"]["encoder.0.weight"].fill_(
         float("nan"))), "is damaged: ppo.actor.encoder.0.weight holds NaN or inf", "or start a new run"),
-    "bad-config": ("a config with tf32 = 'x'", _edited_checkpoint(lambda s: s["config"].update(tf32="x")),
-                   "holds a training config that is not valid (config field 'tf32' expects true or false",
+    "bad-config": ("a config with speed.tf32 = 'x'",
+                   _edited_checkpoint(lambda s: s["config"]["speed"].update(tf32="x")),
+                   "holds a training config that is not valid (config field 'speed.tf32' expects true or false",
                    "resume from an earlier checkpoint_<iteration>.pt"),
 }
 """Checkpoints that `load_checkpoint` refuses."""
@@ -254,10 +256,10 @@ CASES: list[Case] = [
     cli("run directory", "pareto {tmp}/missing", "exit 1", "no checkpoint at", "train first"),
     cli("run directory", f"evaluate {{tmp}} --design {D6} --tradeoff {W3}", "exit 1", "no checkpoint at",
         "train first"),
-    cli(T, "train cheetah --device cpu --ppo.cuda-graph true --run-dir {tmp}/r", "exit 1",
-        "ppo.cuda_graph needs a GPU", "leave it off on the CPU"),
-    cli(T, "train cheetah --device cpu --collect-cuda-graph true --run-dir {tmp}/r", "exit 1",
-        "collect_cuda_graph needs a GPU", "leave it off on the CPU"),
+    cli(T, "train cheetah --device cpu --speed.update-cuda-graph true --run-dir {tmp}/r", "exit 1",
+        "speed.update_cuda_graph needs a GPU", "leave it off on the CPU"),
+    cli(T, "train cheetah --device cpu --speed.collect-cuda-graph true --run-dir {tmp}/r", "exit 1",
+        "speed.collect_cuda_graph needs a GPU", "leave it off on the CPU"),
     cli("run directory", "train cheetah --resume {run} --epoch-iterations '\n'", "exit 2",
         "Error parsing --epoch-iterations: '\\n' is not a whole number", "(like 8 or 3e8)", fuzzed=True),
     *(cli("run directory", "train cheetah --resume {tmp}/run", "exit 1", problem, fix,
@@ -612,6 +614,30 @@ def test_resume_accepts_options_that_repeat_the_runs_own_values(fx):
     assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
 
 
+def test_a_run_saved_with_the_old_speed_field_names_resumes(fx):
+    """A checkpoint and config.json written before the speed switches moved to `speed` (`tf32`,
+    `ppo.fused_adam` and the rest where they were) resume as the same config; giving a field under
+    both names is refused."""
+    run = fx.tmp / "old"
+    shutil.copytree(fx.run_dir, run)
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    new = build_config(flatten(state["config"]))
+    old = {k: v for k, v in state["config"].items() if k != "speed"}
+    old |= {"tf32": False, "bf16": False, "collect_cuda_graph": False, "collect_compile": False}
+    old["ppo"] = {**old["ppo"], "cuda_graph": False, "compile": False, "fused_adam": True}
+    state["config"] = old
+    torch.save(state, run / "checkpoint.pt")
+    (run / "config.json").write_text(json.dumps(old))
+    assert build_config(flatten(old)) == dataclasses.replace(new, speed=SpeedConfig(fused_adam=True))
+    iteration = state["iteration"]
+    main(["train", "cheetah", "--resume", str(run), "--speed.fused-adam", "true",
+          "--steps", str((iteration + 1) * TINY_STEPS), "--progress", "false"])
+    assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
+    assert load_checkpoint(run / "checkpoint.pt")["config"]["speed"]["fused_adam"]
+    with pytest.raises(ValueError, match="'ppo.fused_adam' is the old name of 'speed.fused_adam'"):
+        build_config({**flatten(old), "speed.fused_adam": True})
+
+
 def test_resume_of_a_run_with_a_damaged_history_trains_and_warns(fx, capsys):
     """A damaged history.jsonl costs the run its curves.png, not its training: the resumed run
     trains, writes its checkpoint and says why there are no curves."""
@@ -875,9 +901,9 @@ def test_nan_in_the_real_simulation_is_masked_out_of_the_update(tmp_path):
 
 
 def test_compiled_collection_of_a_real_env_matches_plain(tmp_path):
-    """`collect_compile` reaches the trainer's own MuJoCo Warp env (`SimConfig.compile_step`),
+    """`speed.collect_compile` reaches the trainer's own MuJoCo Warp env (`SimConfig.compile_step`),
     and a rollout of it gives the plain rollout's storage."""
-    trainers = [Trainer(tiny_config(collect_compile=c), tmp_path / str(c)) for c in (False, True)]
+    trainers = [Trainer(tiny_config(**{"speed.collect_compile": c}), tmp_path / str(c)) for c in (False, True)]
     assert [t.env.cfg.compile_step for t in trainers] == [False, True]
     for trainer in trainers:
         trainer.train_iteration()

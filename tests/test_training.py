@@ -1,5 +1,6 @@
 """Training end to end: learning on a tiny pure-torch env, exact resume, checkpoints, the MDMLP."""
 
+import dataclasses
 import json
 
 import pytest
@@ -43,8 +44,10 @@ def policy_speed(run, tradeoff, design):
     return env.x[0].item() / (env.episode_length - 1)
 
 
-@pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}),
-                                        ("mdh", {"bf16": True, "ppo.fused_adam": True, "network.embedding_dim": 32})],
+BF16_FUSED_ADAM = {"speed.bf16": True, "speed.fused_adam": True, "network.embedding_dim": 32}
+
+
+@pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}), ("mdh", BF16_FUSED_ADAM)],
                          ids=["mdh", "mlp", "mdh-bf16-fused-adam"])
 def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
     # bf16 with a 32-unit embedding: with this toy's 16 units it learned at 1 of seeds 0 to 3
@@ -110,17 +113,17 @@ def test_the_defaults_are_mochas_recipe_and_presets_sit_below_files_and_options(
         assert (ppo.learning_rate, ppo.clip, ppo.gamma, ppo.gae_lambda, ppo.entropy_coef) == (5e-6, 0.2, 0.98, 0.95, 0.01)
         assert (ppo.epochs, ppo.minibatches, ppo.minibatch_mode, ppo.value_coef) == (4, 8, "stratified", 0.25)
         assert (cfg.mocha_eval_designs, cfg.mocha_eval_tradeoffs, cfg.mocha_eval_trials) == (16, 16, 4)
-        assert not (cfg.tf32 or cfg.bf16 or ppo.compile or ppo.cuda_graph)
-    def speed(c):
-        return [c.ppo.cuda_graph, c.collect_cuda_graph, c.ppo.compile, c.ppo.fused_adam, c.collect_compile]
-
+        assert not any(dataclasses.astuple(cfg.speed))
     fast = resolve("walker", "paper-fast", {"ppo.minibatches": 4}, {}, cuda_available=False)
-    assert speed(fast) == [True] * 5 and not (fast.tf32 or fast.bf16)  # the arithmetic stays float32
+    assert dataclasses.asdict(fast.speed) == {"tf32": False, "bf16": False, "collect_cuda_graph": True,  # float32
+                                              "collect_compile": True, "update_cuda_graph": True,
+                                              "update_compile": True, "fused_adam": True}
     assert fast.device == "cuda"  # a preset named decides, not the machine
     assert fast.ppo.minibatches == 4 and fast.ppo.learning_rate == 5e-6  # the file's field over the recipe
-    assert not resolve("walker", "paper-fast", {}, {"ppo.compile": False}, cuda_available=False).ppo.compile  # options win
+    assert not resolve("walker", "paper-fast", {}, {"speed.update_compile": False},
+                       cuda_available=False).speed.update_compile  # options win
     plain = resolve("walker", None, {}, {}, cuda_available=False)
-    assert plain.device == "cpu" and plain.num_worlds == 64 and not (plain.tf32 or plain.bf16 or plain.ppo.compile)
+    assert plain.device == "cpu" and plain.num_worlds == 64 and not any(dataclasses.astuple(plain.speed))
 
 
 def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
@@ -136,13 +139,13 @@ def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
 
 
 def test_compiled_collection_matches_plain(tmp_path):
-    """`collect_compile`: the rollout's acting, its storage and tally writes and its values' one
+    """`speed.collect_compile`: the rollout's acting, its storage and tally writes and its values' one
     pass through torch.compile give the plain rollout's storage and statistics, iteration after
     iteration."""
     from torch._dynamo.eval_frame import _debug_get_cache_entry_list
 
     torch._dynamo.reset()  # so that the compiled code checked below is this test's
-    trainers = [toy_trainer(tmp_path / str(c), collect_compile=c) for c in (False, True)]
+    trainers = [toy_trainer(tmp_path / str(c), **{"speed.collect_compile": c}) for c in (False, True)]
     for _ in range(3):
         stats = [trainer.train_iteration() for trainer in trainers]
         (plain, compiled) = (trainer.collector.storage for trainer in trainers)

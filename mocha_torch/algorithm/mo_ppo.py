@@ -58,12 +58,6 @@ class PPOConfig:
     """Advantages normalised per objective within each design group (per_design), or over the batch."""
     minibatch_mode: MinibatchMode = "stratified"
     """contexts: whole contexts per minibatch; stratified: a share of every context's trajectories."""
-    cuda_graph: bool = False
-    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph (one GPU)."""
-    compile: bool = False
-    """Run each minibatch's loss, forward and backward, through torch.compile (Inductor)."""
-    fused_adam: bool = False
-    """Adam's fused implementation: one multi-tensor kernel per step, the same arithmetic."""
 
     def __post_init__(self) -> None:
         check_choices(self)
@@ -216,6 +210,11 @@ class MOPPO:
     and before the gradient-norm clip: data-parallel training passes the all-reduce that
     averages the gradients over ranks (``runner/distributed.py``); ``M`` is then this rank's
     share of the designs.
+
+    The speed switches (``TrainConfig.speed``) change how the update runs, not what it
+    computes: ``cuda_graph`` replays each minibatch step (loss, backward, clip, Adam) from one
+    captured CUDA graph (one GPU), ``compile_loss`` runs the loss, forward and backward,
+    through ``torch.compile``, and ``fused_adam`` takes Adam's fused kernel.
     """
 
     def __init__(
@@ -230,8 +229,13 @@ class MOPPO:
         seed: int = 0,
         reduce_gradients: Callable[[Sequence[Tensor]], None] | None = None,
         trajectory_length: int | None = None,
+        *,
+        cuda_graph: bool = False,
+        compile_loss: bool = False,
+        fused_adam: bool = False,
     ) -> None:
         self.actor, self.critic, self.cfg = actor, critic, cfg
+        self.cuda_graph, self.fused_adam = cuda_graph, fused_adam
         self.trajectory_length = trajectory_length
         self.reduce_gradients = reduce_gradients
         self.M, self.K, self.C = M, K, C
@@ -244,17 +248,17 @@ class MOPPO:
         self.n_obj = critic.n_obj
         self.params = [*actor.parameters(), *critic.parameters()]
         self.device = torch.device(device)
-        if cfg.cuda_graph and (self.device.type != "cuda" or reduce_gradients is not None):
-            raise ValueError("ppo.cuda_graph needs one GPU: it is not available on the CPU or with data-parallel "
-                             "training; leave it off there")
+        if cuda_graph and (self.device.type != "cuda" or reduce_gradients is not None):
+            raise ValueError("speed.update_cuda_graph needs one GPU: it is not available on the CPU or with "
+                             "data-parallel training; leave it off there")
         # A captured Adam step reads its step count from the device: capturable.
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, eps=cfg.adam_eps,
-                                          capturable=cfg.cuda_graph, fused=cfg.fused_adam)
+                                          capturable=cuda_graph, fused=fused_adam)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
         self._graph: _GraphedStep | None = None
         # fullgraph: a graph break could hide a host sync; shapes are fixed by the run's sizes.
-        self._step_loss = torch.compile(self.minibatch_loss, fullgraph=True) if cfg.compile else self.minibatch_loss
+        self._step_loss = torch.compile(self.minibatch_loss, fullgraph=True) if compile_loss else self.minibatch_loss
 
     # --- acting ----------------------------------------------------------------------------
 
@@ -409,7 +413,7 @@ class MOPPO:
         for _ in range(self.cfg.epochs):
             for idx in self.minibatch_indices(batch.obs.shape[1]):
                 noise = self.entropy_noise(self._noise_shape(batch, idx))  # an input of the step, as a graph needs
-                if self.cfg.cuda_graph:
+                if self.cuda_graph:
                     self._graph = self._graph or _GraphedStep(self)
                     history.append(self._graph.step(batch, idx, noise))
                 else:
@@ -435,7 +439,7 @@ class MOPPO:
         self.critic.load_state_dict(state["critic"])
         # capturable and fused follow this run's config, not the saved run's: a graph needs Adam's
         # step count on the device, an eager step on the CPU wants it off.
-        saved, mine = state["optimizer"], {"capturable": self.cfg.cuda_graph, "fused": self.cfg.fused_adam}
+        saved, mine = state["optimizer"], {"capturable": self.cuda_graph, "fused": self.fused_adam}
         saved = {**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]}
         _step_a_copy(saved, self.params)
         self.optimizer.load_state_dict(saved)

@@ -76,20 +76,21 @@ def world_contexts(contexts: Tensor, C: int) -> Tensor:
     return contexts.repeat_interleave(C, dim=0)
 
 
+def _check_rows(x: Tensor, width: int | None, what: str, width_name: str, entry: str, allowed: str) -> None:
+    """Raise ``ValueError`` unless ``x [..., width]`` has the width and only finite entries."""
+    if x.dim() == 0 or (width is not None and x.shape[-1] != width):
+        raise ValueError(f"{what} have wrong width: expected shape [..., {width or width_name}], got "
+                         f"{tuple(x.shape)}; pass one {entry} in the last axis")
+    if not bool(torch.isfinite(x).all()):
+        raise ValueError(f"{what} contain NaN or inf; pass {allowed}")
+
+
 def check_tradeoffs(w: Tensor, n_obj: int | None = None) -> None:
     """Raise ``ValueError`` unless ``w [..., n_obj]`` is finite and on the simplex.
 
     Validates user input (it reads values back to the host); keep it out of hot paths.
     """
-    if w.dim() == 0 or (n_obj is not None and w.shape[-1] != n_obj):
-        raise ValueError(
-            f"trade-offs have wrong width: expected shape [..., {n_obj or 'n_obj'}], got "
-            f"{tuple(w.shape)}; pass one weight per objective in the last axis"
-        )
-    if not bool(torch.isfinite(w).all()):
-        raise ValueError(
-            "trade-offs contain NaN or inf; pass finite weights on the simplex"
-        )
+    _check_rows(w, n_obj, "trade-offs", "n_obj", "weight per objective", "finite weights on the simplex")
     if bool((w < 0).any()):
         raise ValueError(
             f"trade-offs are off the simplex: negative entries (min {float(w.min()):.3g}); "
@@ -108,13 +109,7 @@ def check_designs(d: Tensor, design_dim: int | None = None) -> None:
 
     Validates user input (it reads values back to the host); keep it out of hot paths.
     """
-    if d.dim() == 0 or (design_dim is not None and d.shape[-1] != design_dim):
-        raise ValueError(
-            f"designs have wrong width: expected shape [..., {design_dim or 'design_dim'}], got "
-            f"{tuple(d.shape)}; pass one coordinate per design dimension in the last axis"
-        )
-    if not bool(torch.isfinite(d).all()):
-        raise ValueError("designs contain NaN or inf; pass finite designs in [0, 1]")
+    _check_rows(d, design_dim, "designs", "design_dim", "coordinate per design dimension", "finite designs in [0, 1]")
     if bool(((d < 0) | (d > 1)).any()):
         raise ValueError(
             f"designs lie outside [0, 1] (range {float(d.min()):.3g}..{float(d.max()):.3g}); "

@@ -134,17 +134,9 @@ class Hypernetwork(nn.Module):
 class HyperActor(Hypernetwork):
     """MDH policy ``H_pi(w, d)``: base network emits tanh-Gaussian ``(loc, raw scale)``."""
 
-    def __init__(
-        self,
-        obs_dim: int,
-        action_dim: int,
-        ctx_dim: int,
-        encoder_hidden: tuple[int, ...] = (1024, 1024),
-        embedding_dim: int = 128,
-        base_hidden: tuple[int, ...] = (256, 256, 128),
-        head_init: str = "zero",
-    ) -> None:
-        super().__init__(obs_dim, 2 * action_dim, ctx_dim, encoder_hidden, embedding_dim, base_hidden, head_init)
+    def __init__(self, obs_dim: int, action_dim: int, ctx_dim: int, **sizes) -> None:
+        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init)."""
+        super().__init__(obs_dim, 2 * action_dim, ctx_dim, **sizes)
         self.action_dim = action_dim
 
     def dist_params(self, params: BaseParams, obs: Tensor) -> tuple[Tensor, Tensor]:
@@ -155,17 +147,9 @@ class HyperActor(Hypernetwork):
 class HyperCritic(Hypernetwork):
     """MDH value network ``H_V(w, d)``: base network emits one value per objective."""
 
-    def __init__(
-        self,
-        obs_dim: int,
-        n_obj: int,
-        ctx_dim: int,
-        encoder_hidden: tuple[int, ...] = (1024, 1024),
-        embedding_dim: int = 128,
-        base_hidden: tuple[int, ...] = (256, 256, 128),
-        head_init: str = "zero",
-    ) -> None:
-        super().__init__(obs_dim, n_obj, ctx_dim, encoder_hidden, embedding_dim, base_hidden, head_init)
+    def __init__(self, obs_dim: int, n_obj: int, ctx_dim: int, **sizes) -> None:
+        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init)."""
+        super().__init__(obs_dim, n_obj, ctx_dim, **sizes)
         self.n_obj = n_obj
 
     def values(self, params: BaseParams, obs: Tensor) -> Tensor:

@@ -28,6 +28,32 @@ FLOAT32_MAX = float(torch.finfo(torch.float32).max)
 
 
 @dataclass
+class SpeedConfig:
+    """Switches for speed on a GPU: none changes the recipe; only tf32 and bf16 lower the arithmetic's precision."""
+
+    tf32: bool = False
+    """Allow TF32 matmuls on the GPU (faster, a 10-bit mantissa in matrix products)."""
+    bf16: bool = False
+    """The networks' hidden layers in bfloat16 (autocast) while training; the rest float32 (docs/performance.md)."""
+    collect_cuda_graph: bool = False
+    """Replay each rollout's control steps from one captured CUDA graph (GPU only)."""
+    collect_compile: bool = False
+    """Run the rollout's per-step torch work through torch.compile (a C++ compiler on the CPU, Triton on the GPU)."""
+    update_cuda_graph: bool = False
+    """Replay each minibatch step (loss, backward, clip, Adam) from one captured CUDA graph (one GPU)."""
+    update_compile: bool = False
+    """Run each minibatch's loss, forward and backward, through torch.compile (Inductor)."""
+    fused_adam: bool = False
+    """Adam's fused implementation: one multi-tensor kernel per step, the same arithmetic."""
+
+
+RENAMED = {**{name: f"speed.{name}" for name in ("tf32", "bf16", "collect_cuda_graph", "collect_compile")},
+           "ppo.cuda_graph": "speed.update_cuda_graph", "ppo.compile": "speed.update_compile",
+           "ppo.fused_adam": "speed.fused_adam"}
+"""Old field names, still read from the config.json and checkpoints of earlier runs and from config files."""
+
+
+@dataclass
 class TrainConfig:
     """Everything a training run needs; sizes derived from it are computed in one place."""
 
@@ -59,6 +85,8 @@ class TrainConfig:
     """Network sizes (the paper's by default)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """MO-PPO hyperparameters."""
+    speed: SpeedConfig = field(default_factory=SpeedConfig)
+    """Switches that speed training up on a GPU (all off: the plain float32 recipe)."""
     checkpoint_every: int = 276
     """Write checkpoint.pt every this many iterations (and at the end, and on Ctrl-C / SIGTERM)."""
     keep_checkpoints: int = 0
@@ -81,14 +109,6 @@ class TrainConfig:
     """Rollouts of each cell of MOCHA's evaluation grid (500 steps, deterministic policy)."""
     cpu_threads: int = 1
     """Torch CPU threads (0: torch's default); 1 suits small networks beside Warp's one-threaded CPU backend."""
-    tf32: bool = False
-    """Allow TF32 matmuls on the GPU (faster, a 10-bit mantissa in matrix products)."""
-    bf16: bool = False
-    """The networks' hidden layers in bfloat16 (autocast) while training; the rest float32 (docs/performance.md)."""
-    collect_cuda_graph: bool = False
-    """Replay each rollout's control steps from one captured CUDA graph (GPU only)."""
-    collect_compile: bool = False
-    """Run the rollout's per-step torch work through torch.compile (a C++ compiler on the CPU, Triton on the GPU)."""
     progress: bool = True
     """Show a progress bar."""
 
@@ -134,7 +154,8 @@ class TrainConfig:
             if getattr(self, name) < robot.n_obj:
                 raise ValueError(f"{name} (K={getattr(self, name)}) must be at least the {robot.n_obj} objectives of "
                                  f"{self.robot}: the simplex corners are always among the sampled trade-offs")
-        for name, on in (("ppo.cuda_graph", self.ppo.cuda_graph), ("collect_cuda_graph", self.collect_cuda_graph)):
+        for name, on in (("speed.update_cuda_graph", self.speed.update_cuda_graph),
+                         ("speed.collect_cuda_graph", self.speed.collect_cuda_graph)):
             if on and self.device == "cpu":
                 raise ValueError(f"{name} needs a GPU (--device cuda); leave it off on the CPU")
         if self.ppo.minibatch_mode == "contexts" and (self.designs * self.tradeoffs) % self.ppo.minibatches:
@@ -182,8 +203,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     # The same recipe, with the rollout and the update captured and compiled (the same arithmetic up to
     # the order of float operations; docs/performance.md).
-    "paper-fast": {"ppo.cuda_graph": True, "collect_cuda_graph": True, "ppo.compile": True,
-                   "ppo.fused_adam": True, "collect_compile": True},
+    "paper-fast": {f"speed.{name}": True for name in ("collect_cuda_graph", "collect_compile", "update_cuda_graph",
+                                                      "update_compile", "fused_adam")},
     # Small enough to learn visibly on a 2-core CPU in a few minutes.
     "cpu": {
         "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32, "unrolls": 1,
@@ -274,7 +295,11 @@ def _coerce_number(value: Any, like: Any) -> Any:
 
 
 def build_config(overrides: dict[str, Any]) -> TrainConfig:
-    """A TrainConfig from flat `{name or group.name: value}` overrides of the defaults."""
+    """A TrainConfig from flat `{name or group.name: value}` overrides of the defaults (old names too)."""
+    for old, new in RENAMED.items():
+        if old in overrides and new in overrides:
+            raise ValueError(f"config field {old!r} is the old name of {new!r}, and both are given; keep {new!r}")
+    overrides = {RENAMED.get(name, name): value for name, value in overrides.items()}
     fields = flat_fields()
     unknown = sorted(set(overrides) - set(fields))
     for name in unknown:

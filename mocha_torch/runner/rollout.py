@@ -100,7 +100,7 @@ class RolloutCollector:
     storage, and every buffer a rollout reads or writes besides the env's own.
 
     The rule for all of them: allocated once, here, and written in place, never rebound, so that a
-    captured rollout (`GraphedRollout`, `TrainConfig.collect_cuda_graph`) replays the addresses it
+    captured rollout (`GraphedRollout`, `TrainConfig.speed.collect_cuda_graph`) replays the addresses it
     captured. The policy parameters are the one input copied in before each replay.
     """
 
@@ -115,10 +115,10 @@ class RolloutCollector:
         self.noise = RolloutNoise.allocate(T, ppo, env)
         self.tally = RolloutTally.zeros(n_obj, self.device)
         self.w_world = torch.zeros(N, n_obj, device=self.device)  # each world's trade-off
-        self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.collect_cuda_graph else None
+        self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.speed.collect_cuda_graph else None
         # fullgraph: a graph break could hide a host sync. The step index t compiles twice
         # (as a constant, then as a symbol once it changes).
-        compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.collect_compile else (lambda fn: fn)
+        compiled = (lambda fn: torch.compile(fn, fullgraph=True)) if cfg.speed.collect_compile else (lambda fn: fn)
         self._act, self._record = compiled(self._act_step), compiled(self._record_step)
         self._values = compiled(self._values_step)
         self.obs: Tensor | None = None

@@ -41,8 +41,8 @@ class StopRequest:
         """SIGINT / SIGTERM request the stop while inside. Yields a function that installs the
         handlers again: a native library imported mid-run may replace them. Triton, which the first
         compiled update imports on a GPU, installs LLVM's signal handlers, under which a SIGTERM has
-        ended processes at once (triton-lang/triton#4129); a GPU run with ``ppo.compile`` stopped
-        that way without its checkpoint."""
+        ended processes at once (triton-lang/triton#4129); a GPU run with ``speed.update_compile``
+        stopped that way without its checkpoint."""
         def install() -> dict:
             return {s: signal.signal(s, self._handle) for s in (signal.SIGINT, signal.SIGTERM)}
         previous = install()

@@ -53,8 +53,8 @@ class Trainer:
         check_split(cfg.designs, cfg.tradeoffs, cfg.ppo.minibatches, dist.world_size)
         self.device = dist.device(cfg.device)
         if self.device.type == "cuda":
-            torch.backends.cuda.matmul.allow_tf32 = cfg.tf32
-            torch.backends.cudnn.allow_tf32 = cfg.tf32
+            torch.backends.cuda.matmul.allow_tf32 = cfg.speed.tf32
+            torch.backends.cudnn.allow_tf32 = cfg.speed.tf32
         elif cfg.cpu_threads:
             torch.set_num_threads(cfg.cpu_threads)
         torch.manual_seed(cfg.seed)  # the same on every rank: identical initial networks
@@ -64,18 +64,19 @@ class Trainer:
         if env is None:
             from mocha_torch.env import MochaEnv, SimConfig
 
-            env = MochaEnv(robot, N, self.device, seed, SimConfig(check_inputs=False, compile_step=cfg.collect_compile))
+            env = MochaEnv(robot, N, self.device, seed, SimConfig(check_inputs=False, compile_step=cfg.speed.collect_compile))
         if env.num_worlds != N:
             raise ValueError(f"env has {env.num_worlds} worlds, config needs M*K*C = {cfg.num_worlds}"
                              + (f" / {dist.world_size} processes = {N}" if dist.enabled else ""))
         self.env, self.robot = env, robot
         self.n_obj = env.n_obj
         actor, critic = build_actor_critic(cfg.arch, env.obs_dim, env.action_dim, env.n_obj, env.design_dim,
-                                           cfg.network, torch.bfloat16 if cfg.bf16 else torch.float32)
+                                           cfg.network, torch.bfloat16 if cfg.speed.bf16 else torch.float32)
         self.actor, self.critic = actor.to(self.device), critic.to(self.device)
         self.ppo = MOPPO(self.actor, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
                          reduce_gradients=dist.average_gradients if dist.enabled else None,
-                         trajectory_length=cfg.unroll)
+                         trajectory_length=cfg.unroll, cuda_graph=cfg.speed.update_cuda_graph,
+                         compile_loss=cfg.speed.update_compile, fused_adam=cfg.speed.fused_adam)
         dist.check_identical(self.ppo.params, "initial network weights")
         self.normalizer = RunningMeanStd(env.obs_dim).to(self.device)
         self.collector = RolloutCollector(cfg, env, self.ppo, self.normalizer, dist)
