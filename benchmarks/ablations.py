@@ -54,7 +54,6 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))  # this tree's mocha_torch and envs, also when run as a script
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from envs import get_robot  # noqa: E402
 from mocha_torch import make_env  # noqa: E402
 from mocha_torch.algorithm.sampling import context_grid, sample_designs  # noqa: E402
 from mocha_torch.networks import distributions  # noqa: E402

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from mocha_torch.checks import check_count
 
 RESUME_OPTIONS = ("steps", "progress")
 """Config fields that `train --resume` may change; every other field is the run's own."""
@@ -14,14 +15,6 @@ CONFIG_COMMANDS = ("train", "pareto", "generalist")
 """Commands whose config options (every field of their config dataclass) tyro parses."""
 
 
-def check_count(option: str, value: int, low: int = 1) -> None:
-    """Refuse a count (`low` 1) or a seed (`low` 0) outside `low..MAX_COUNT`, before any work."""
-    from mocha_torch.sim import MAX_COUNT
-
-    if value < low:
-        raise ValueError(f"{option} must be a {'positive' if low else 'non-negative'} integer, got {value}")
-    if value > MAX_COUNT:
-        raise ValueError(f"{option} {value} is too large: at most {MAX_COUNT}")
 
 
 def _parse_vector(text: str, name: str) -> list[float]:
@@ -201,7 +194,7 @@ def cmd_export_design(args: argparse.Namespace) -> None:
 def search_config(args, cls, options: list[str], preset: str | None = None, prog: str | None = None):
     """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
     for this machine) with `args.constraints`, then the search options in `options` (parsed by tyro;
-    `prog` names the command in its messages). Counts must be positive and seeds non-negative."""
+    `prog` names the command in its messages); the dataclass checks its own fields."""
     import dataclasses
 
     from mocha_torch.runner.options import parse_options
@@ -215,12 +208,6 @@ def search_config(args, cls, options: list[str], preset: str | None = None, prog
                         prog=prog or f"mocha-torch {args.command} {args.run_dir or 'RUN_DIR'}", hidden=("constraints",),
                         description=f"Search options, defaults from the {preset} preset (docs/search.md). The presets "
                                     f"differ in: {differ}.")
-    for f in dataclasses.fields(cls):
-        option, value = f"--{f.name.replace('_', '-')}", getattr(cfg, f.name)
-        if value == () and f.name != "constraints":
-            raise ValueError(f"{option} needs at least one value")
-        for number in (v for v in (value if isinstance(value, tuple) else (value,)) if type(v) is int):
-            check_count(option, number, 0 if f.name in ("seed", "seeds") else 1)
     return cfg
 
 

@@ -8,7 +8,6 @@ import torch
 
 import mocha_torch as mt
 from envs.builder import compile_design, start_qpos
-from envs import get_robot
 from mocha_torch.env import SimConfig
 
 N = 4

@@ -351,8 +351,13 @@ def test_presets_follow_the_device_and_options_override_them(monkeypatch) -> Non
     overridden = _pareto_config("--device", "cpu", "--pop-size", "32", "--seeds", "1", "2")
     assert overridden == preset_config(ParetoConfig, "cpu", pop_size=32, seeds=(1, 2))
     assert _pareto_config("--steps", "50", preset="cpu").steps == 50
-    with pytest.raises(ValueError, match="--generations must be a positive integer, got 0"):
+    with pytest.raises(ValueError, match="generations must be a positive integer, got 0"):
         _pareto_config("--generations", "0")
+    with pytest.raises(ValueError, match="seeds needs at least one value"):  # the library checks as the CLI does
+        ParetoConfig(seeds=())
+    with pytest.raises(ValueError, match="seed must be a non-negative integer, got -1"):
+        GeneralistConfig(seed=-1)
+    assert ParetoConfig(seeds=(0,)).seeds == (0,) and GeneralistConfig(seed=0).seed == 0  # a seed may be 0
 
 
 def test_pareto_help_names_both_presets_defaults(capsys) -> None:

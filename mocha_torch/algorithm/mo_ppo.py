@@ -17,7 +17,7 @@ from torch import Tensor
 from mocha_torch.algorithm.normalization import normalize_per_design, scalarize
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.algorithm.storage import RolloutStorage
-from mocha_torch.choices import check_choices
+from mocha_torch.checks import check_choices
 from mocha_torch.networks import Actor, Critic, distributions
 
 AdvantageNorm = Literal["per_design", "batch"]

@@ -8,7 +8,7 @@ from typing import Literal, get_args
 import torch
 from torch import nn
 
-from mocha_torch.choices import check_choices
+from mocha_torch.checks import check_choices
 from mocha_torch.networks.hypernetwork import HeadInit, HyperActor, HyperCritic, hyper_param_count
 from mocha_torch.networks.mlp import MLPActor, MLPCritic, matched_width
 

@@ -26,6 +26,7 @@ import numpy as np
 
 from envs import get_robot
 from envs.parametric import design_to_scales
+from mocha_torch.checks import check_search_fields
 from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.runner.run import Run
 from mocha_torch.search.constraints import ConstraintSet
@@ -63,6 +64,9 @@ class ParetoConfig:
     """Episode length of every rollout."""
     constraints: tuple[str, ...] = ()
     """Design constraints, e.g. 'bthigh + bshin <= 2.5' (docs/search.md); every design of the fronts satisfies them."""
+
+    def __post_init__(self) -> None:
+        check_search_fields(self)
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch pareto` prints it."""

@@ -22,6 +22,7 @@ from typing import ClassVar
 import numpy as np
 import torch
 
+from mocha_torch.checks import check_search_fields
 from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.runner.run import Run
 from mocha_torch.search.design_front import describe_constraints, search_constraints
@@ -65,6 +66,9 @@ class GeneralistConfig:
     """TuRBO's seed."""
     constraints: tuple[str, ...] = ()
     """Design constraints, e.g. 'bthigh + bshin <= 2.5' (docs/search.md): the search becomes SCBO."""
+
+    def __post_init__(self) -> None:
+        check_search_fields(self)
 
     def describe(self) -> str:
         """The search's size in words, as `mocha-torch generalist` prints it."""
