@@ -614,6 +614,30 @@ def test_resume_accepts_options_that_repeat_the_runs_own_values(fx):
     assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
 
 
+def test_a_run_another_process_trains_is_refused_and_left_alone(fx):
+    """While another process holds the run directory (its `flock`), `train --resume` of it exits
+    with a clear error and changes no file; once that process lets go, the resume trains."""
+    run = fx.tmp / "busy"
+    shutil.copytree(fx.run_dir, run)
+    holder = subprocess.Popen([sys.executable, "-c", "import fcntl, os, sys, time; fd = os.open(sys.argv[1], "
+                               "os.O_RDONLY); fcntl.flock(fd, fcntl.LOCK_EX); print('held', flush=True); "
+                               "time.sleep(60)", str(run)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        iteration = load_checkpoint(run / "checkpoint.pt")["iteration"]
+        resume = ["train", "cheetah", "--resume", str(run), "--steps", str((iteration + 1) * TINY_STEPS),
+                  "--progress", "false"]
+        before = snapshot(run)
+        with pytest.raises(SystemExit, match="another process is training in .*busy; let it finish or stop it"):
+            main(resume)
+        assert snapshot(run) == before
+    finally:
+        holder.kill()
+        holder.wait()
+    main(resume)  # the kernel freed the killed holder's lock
+    assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
+
+
 def test_a_run_saved_with_the_old_speed_field_names_resumes(fx):
     """A checkpoint and config.json written before the speed switches moved to `speed` (`tf32`,
     `ppo.fused_adam` and the rest where they were) resume as the same config; giving a field under

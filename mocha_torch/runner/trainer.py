@@ -4,8 +4,8 @@ several (`runner/distributed.py`, docs/distributed.md)."""
 
 from __future__ import annotations
 
+import contextlib
 import time
-from contextlib import nullcontext
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -20,6 +20,7 @@ from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
 from mocha_torch.runner.rollout import RolloutCollector
+from mocha_torch.runner.run_lock import training_lock
 from mocha_torch.runner.stopping import StopRequest
 
 CHECKPOINT = "checkpoint.pt"
@@ -102,7 +103,7 @@ class Trainer:
         """Run this run's work on its own CUDA stream, if it has one, after the work already queued
         on the current stream (a checkpoint, an evaluation)."""
         if self.stream is None:
-            return nullcontext()
+            return contextlib.nullcontext()
         self.stream.wait_stream(torch.cuda.current_stream(self.device))
         return torch.cuda.stream(self.stream)
 
@@ -276,22 +277,25 @@ def run_side_by_side(trainers: Sequence[Trainer]) -> None:
     share one `StopRequest`, so a SIGINT/SIGTERM checkpoints all of them after the same iteration."""
     stop = trainers[0].stop
     assert all(t.stop is stop for t in trainers), "runs trained side by side share one StopRequest"
-    for trainer in trainers:
-        trainer.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
-                             trainer.param_counts)
-    with stop.handling_signals() as install_handlers:
-        while not trainers[0].stop_agreed():
-            active = [t for t in trainers if not t.finished]
-            if not active:
-                break
-            for trainer, out in zip(active, train_iterations(active)):
-                trainer.after_iteration(out)
-            install_handlers()  # again: a library this iteration imported may have replaced them
-        # Still under the handlers: a signal now (a job's time limit) lets the last
-        # checkpoints and the curves finish instead of killing the process mid-save.
+    with contextlib.ExitStack() as locks:
+        for trainer in (t for t in trainers if t.dist.is_main):  # the rank that writes the run's files
+            locks.enter_context(training_lock(trainer.run_dir))
         for trainer in trainers:
-            trainer.save()
-            trainer.logger.close(interrupted=stop.requested)
+            trainer.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
+                                 trainer.param_counts)
+        with stop.handling_signals() as install_handlers:
+            while not trainers[0].stop_agreed():
+                active = [t for t in trainers if not t.finished]
+                if not active:
+                    break
+                for trainer, out in zip(active, train_iterations(active)):
+                    trainer.after_iteration(out)
+                install_handlers()  # again: a library this iteration imported may have replaced them
+            # Still under the handlers: a signal now (a job's time limit) lets the last
+            # checkpoints and the curves finish instead of killing the process mid-save.
+            for trainer in trainers:
+                trainer.save()
+                trainer.logger.close(interrupted=stop.requested)
 
 
 def _sync(device: torch.device) -> None:
