@@ -69,6 +69,21 @@ def _check_output_file(path: str, option: str) -> None:
     _check_writable(Path(path).absolute().parent, option)
 
 
+def parse_train_options(default, options: list[str], prog: str):
+    """`default` (a TrainConfig) with train's config options in `options` applied; an option under
+    a field's old name (`--tf32`, `--ppo.cuda-graph`: `config.RENAMED`) is refused with its new one."""
+    from mocha_torch.runner.config import RENAMED, TrainConfig
+    from mocha_torch.runner.options import parse_options
+
+    for option in options:
+        old = option.split("=", 1)[0].removeprefix("--").replace("-", "_")
+        if option.startswith("--") and old in RENAMED:
+            raise SystemExit(f"error: {option.split('=', 1)[0]} is now --{RENAMED[old].replace('_', '-')} (the speed "
+                             f"switches are one group, speed; docs/performance.md)")
+    return parse_options(TrainConfig, default, options, prog=prog, hidden=("robot",),
+                         description="Configuration (any field; defaults from the preset and the --config file).")
+
+
 def train_config(robot: str, preset: str | None, config_file: str | None, options: list[str],
                  prog: str = "mocha-torch train"):
     """The training config of `robot`: defaults < `preset` < `config_file` < the config options in
@@ -76,13 +91,12 @@ def train_config(robot: str, preset: str | None, config_file: str | None, option
     the options set."""
     import torch
 
-    from mocha_torch.runner.config import TrainConfig, load_config_file, resolve
-    from mocha_torch.runner.options import given_fields, parse_options
+    from mocha_torch.runner.config import load_config_file, resolve
+    from mocha_torch.runner.options import given_fields
 
     file_overrides = load_config_file(config_file) if config_file else {}
     base = resolve(robot, preset, file_overrides, {}, torch.cuda.is_available())
-    cfg = parse_options(TrainConfig, base, options, prog=f"{prog} {robot}", hidden=("robot",),
-                        description="Configuration (any field; defaults from the preset and the --config file).")
+    cfg = parse_train_options(base, options, prog=f"{prog} {robot}")
     return cfg, {*file_overrides, *given_fields(cfg, base)}
 
 
@@ -153,14 +167,13 @@ def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) ->
     import torch
 
     from mocha_torch.runner.checkpoint import load_checkpoint
-    from mocha_torch.runner.config import TrainConfig, build_config, flatten
-    from mocha_torch.runner.options import given_fields, parse_options
+    from mocha_torch.runner.config import build_config, flatten
+    from mocha_torch.runner.options import given_fields
     from mocha_torch.runner.trainer import CHECKPOINT
 
     config = load_checkpoint(run / CHECKPOINT)["config"]
     saved = build_config(flatten(config))
-    given = given_fields(parse_options(TrainConfig, saved, options, prog=f"mocha-torch train {args.robot} --resume",
-                                       hidden=("robot",)), saved)
+    given = given_fields(parse_train_options(saved, options, prog=f"mocha-torch train {args.robot} --resume"), saved)
     changed = [f"--{name.replace('_', '-')} {value} (the run has {was})"
                for name, (value, was) in given.items() if name not in RESUME_OPTIONS]
     if changed:
