@@ -139,6 +139,13 @@ DAMAGED_ENTRIES: dict[str, tuple[str, Any, str, str]] = {
     "no-moment": ("an Adam moment removed", _edited_checkpoint(
         lambda s: s["ppo"]["optimizer"]["state"][0].pop("exp_avg_sq")),
         "is damaged (KeyError: 'exp_avg_sq')", "resume from an earlier checkpoint"),
+    "wall-clock": ("the logger's wall-clock a dict (found by fuzzing)", _edited_checkpoint(
+        lambda s: s["logger"].update(wall_s={"iteration": 1})),
+        "is damaged (ValueError: logger.wall_s is dict {'iteration': 1}, not a number of seconds)",
+        "resume from an earlier checkpoint"),
+    "world-size": ("the writer's process count a dict (found by fuzzing)", _edited_checkpoint(
+        lambda s: s.update(world_size={})),
+        "is damaged (ValueError: world_size is dict {}, not a number of processes)", "resume from an earlier checkpoint"),
 }
 """Checkpoints whose entries do not fit what their config builds: refused when loaded into it."""
 

@@ -136,7 +136,10 @@ class TrainLogger:
         return {"wall_s": self.wall_s}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        self.wall_s = state["wall_s"]
+        wall_s = state["wall_s"]
+        if isinstance(wall_s, bool) or not isinstance(wall_s, (int, float)) or not wall_s >= 0:
+            raise ValueError(f"logger.wall_s is {type(wall_s).__name__} {wall_s!r:.40}, not a number of seconds")
+        self.wall_s = float(wall_s)
 
     def close(self, interrupted: bool) -> None:
         if not self.enabled:

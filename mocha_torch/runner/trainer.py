@@ -209,7 +209,10 @@ class Trainer:
         dist = self.dist
         self.iteration, self.env_steps = state["iteration"], state["env_steps"]
         ppo_state, env_state = dict(state["ppo"]), dist.slice_worlds(state["env"])
-        same_ranks = state.get("world_size", 1) == dist.world_size
+        written_by = state.get("world_size", 1)  # checkpoints of one process may lack it
+        if isinstance(written_by, bool) or not isinstance(written_by, int) or written_by < 1:
+            raise ValueError(f"world_size is {type(written_by).__name__} {written_by!r:.40}, not a number of processes")
+        same_ranks = written_by == dist.world_size
         if same_ranks and dist.enabled:
             ppo_state["generator"] = state["rank_generators"]["ppo"][dist.rank]
             env_state = {**env_state, "generator": state["rank_generators"]["env"][dist.rank]}
@@ -226,7 +229,7 @@ class Trainer:
             self.ppo.generator.manual_seed(seed)
             self.env.generator.manual_seed(seed)
             if dist.is_main:
-                print(f"the checkpoint was written by {state.get('world_size', 1)} process(es), this run has "
+                print(f"the checkpoint was written by {written_by} process(es), this run has "
                       f"{dist.world_size}: action-noise and reset-noise streams reseeded from (seed, rank, "
                       f"iteration {self.iteration}); the run continues, not bit-identically", flush=True)
 
