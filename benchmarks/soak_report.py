@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -92,8 +93,8 @@ def run_figures(run: Path, growth_mib: float) -> dict:
 def running_mean(rows: list[dict], window: int = 10) -> dict[int, float]:
     """`{iteration: mean scalarised return over the last `window` iterations in which episodes ended}`."""
     ended = [(r["iteration"], r[RETURN]) for r in rows if r.get(RETURN, math.nan) == r.get(RETURN, math.nan)]
-    return {it: sum(v for _, v in ended[max(0, i - window + 1):i + 1]) / len(ended[max(0, i - window + 1):i + 1])
-            for i, (it, _) in enumerate(ended)}
+    returns = [value for _, value in ended]
+    return {it: statistics.fmean(returns[max(0, i - window + 1):i + 1]) for i, (it, _) in enumerate(ended)}
 
 
 def kill_figures(killed: Path, siblings: list[Path], checkpoint_every: int) -> dict:

@@ -97,12 +97,12 @@ def measure(robot: str, worlds: int, device: torch.device, steps: int, repeats: 
         "set_designs_s": set_designs_s,
         "nconmax": env.sim.capacity.nconmax, "njmax": env.sim.capacity.njmax,
     }
-    row["env_memory_gib"] = memory_gib(device)
+    row["env_memory_gib"] = peak_memory_gib(device)
     del env
     return row
 
 
-def memory_gib(device: torch.device) -> float:
+def peak_memory_gib(device: torch.device) -> float:
     """Peak device memory of torch and Warp's allocator together, GiB."""
     if device.type != "cuda":
         return float("nan")
@@ -173,7 +173,7 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
             row[f"train_{arch}_steps_per_s{tag}"] = n / statistics.median(times_d)
             c_s, l_s = statistics.median(collect_s), statistics.median(learn_s)
             row[f"train_{arch}_collect_s{tag}"], row[f"train_{arch}_learn_s{tag}"] = c_s, l_s
-            row[f"train_{arch}_memory_gib{tag}"] = memory_gib(device)
+            row[f"train_{arch}_memory_gib{tag}"] = peak_memory_gib(device)
             row[f"{arch}_params"] = sum(trainer.param_counts.values())
             print(f"{robot} {cfg.num_worlds} worlds {arch} {variant}: rollout {n / statistics.median(times_c):.3e} "
                   f"steps/s, training {row[f'train_{arch}_steps_per_s{tag}']:.3e} steps/s (collect "
@@ -210,9 +210,9 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
             rate = count * cfg.steps_per_iteration / statistics.median(times)
             row[f"seeds{count}_{tag}_steps_per_s"] = rate
             row[f"seeds{count}_{tag}_ratio"] = rate / row[f"seeds1_{tag}_steps_per_s"]
-            row[f"seeds{count}_{tag}_memory_gib"] = memory_gib(device)
+            row[f"seeds{count}_{tag}_memory_gib"] = peak_memory_gib(device)
             print(f"{robot} {count} seed(s) x {cfg.num_worlds} worlds {arch} {variant}: {rate:.3e} env steps/s in "
-                  f"all, {row[f'seeds{count}_{tag}_ratio']:.2f}x one seed, memory {memory_gib(device):.1f} GiB",
+                  f"all, {row[f'seeds{count}_{tag}_ratio']:.2f}x one seed, memory {peak_memory_gib(device):.1f} GiB",
                   flush=True)
             del trainers
     return row

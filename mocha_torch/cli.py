@@ -15,8 +15,6 @@ CONFIG_COMMANDS = ("train", "pareto", "generalist")
 """Commands whose config options (every field of their config dataclass) tyro parses."""
 
 
-
-
 def _parse_vector(text: str, name: str) -> list[float]:
     try:
         return [float(x) for x in text.split(",")]
@@ -217,11 +215,10 @@ def search_config(args, cls, options: list[str], preset: str | None = None, prog
     presets = {name: preset_config(cls, name) for name in cls.PRESETS}
     differ = "; ".join(f"--{f.name.replace('_', '-')} " + ", ".join(f"{p} {getattr(c, f.name)}" for p, c in presets.items())
                        for f in dataclasses.fields(cls) if len({getattr(c, f.name) for c in presets.values()}) > 1)
-    cfg = parse_options(cls, preset_config(cls, preset, constraints=tuple(args.constraints)), options,
-                        prog=prog or f"mocha-torch {args.command} {args.run_dir or 'RUN_DIR'}", hidden=("constraints",),
-                        description=f"Search options, defaults from the {preset} preset (docs/search.md). The presets "
-                                    f"differ in: {differ}.")
-    return cfg
+    return parse_options(cls, preset_config(cls, preset, constraints=tuple(args.constraints)), options,
+                         prog=prog or f"mocha-torch {args.command} {args.run_dir or 'RUN_DIR'}", hidden=("constraints",),
+                         description=f"Search options, defaults from the {preset} preset (docs/search.md). The presets "
+                                     f"differ in: {differ}.")
 
 
 def _search_run(args, cls, options: list[str], first_option: str):
