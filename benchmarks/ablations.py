@@ -13,7 +13,7 @@ with the project's own command line, `python -m mocha_torch train ROBOT --preset
 
 - the quick evaluation front (`Trainer.evaluate_front`: deterministic returns of a Das-Dennis
   grid of trade-offs x the original and a fixed Sobol sample of designs) and its hypervolume
-  and spacing (`search/metrics.py`), at `--eval-designs`, `--eval-partitions`, `--eval-steps`;
+  and spacing (`metrics.py`), at `--eval-designs`, `--eval-partitions`, `--eval-steps`;
 - behavioural diversity across contexts: a fixed set of observations (visited by the run's own
   deterministic policy on the original design at the equal trade-off) is fed to the policy of
   every context of a fixed grid (`--div-designs` designs x Das-Dennis(`--div-partitions`)
@@ -55,15 +55,14 @@ sys.path.insert(0, str(ROOT))  # this tree's mocha_torch and envs, also when run
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from mocha_torch import make_env  # noqa: E402
-from mocha_torch.algorithm.sampling import context_grid, sample_designs  # noqa: E402
+from mocha_torch.algorithm.sampling import context_grid, sample_designs, simplex_grid  # noqa: E402
 from mocha_torch.networks import distributions  # noqa: E402
 from mocha_torch.plots import read_history  # noqa: E402
-from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
+from mocha_torch.runner.checkpoint import CHECKPOINT, load_checkpoint  # noqa: E402
 from mocha_torch.runner.options import to_options  # noqa: E402
 from mocha_torch.runner.config import resolve  # noqa: E402
 from mocha_torch.runner.run import Run  # noqa: E402
-from mocha_torch.runner.trainer import CHECKPOINT, Trainer  # noqa: E402
-from mocha_torch.search.pareto import simplex_grid  # noqa: E402
+from mocha_torch.runner.trainer import Trainer  # noqa: E402
 from mocha_torch.system import device_name  # noqa: E402
 from throughput import describe  # noqa: E402
 

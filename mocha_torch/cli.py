@@ -270,7 +270,7 @@ def cmd_evaluate(args) -> None:
     import numpy as np
 
     from envs import get_robot
-    from mocha_torch.evaluation import RunEvaluator
+    from mocha_torch.runner.run import RunEvaluator
     from mocha_torch.runner.run import load_run
 
     design, tradeoff = _parse_vector(args.design, "design"), _parse_vector(args.tradeoff, "tradeoff")

@@ -1,26 +1,24 @@
 """Deterministic rollouts of `H(w, d)` for batches of (trade-off, design) pairs.
 
 `PolicyEvaluator` runs every pair of a batch (times `trials`) in one batched environment. The
-training loop's evaluation fronts use it (`EvalGrid`, `FrontEvaluation`); `RunEvaluator` serves
-a trained run's policy to `evaluate` and to the searches.
+training loop's evaluation fronts use it (`EvalGrid`, `FrontEvaluation`), and so does a loaded
+run's `RunEvaluator` (runner/run.py).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 
-from envs import get_robot
 from envs.parametric import ORIGINAL_DESIGN_VALUE
 from mocha_torch.algorithm.normalization import RunningMeanStd
 from mocha_torch.algorithm.sampling import (
-    check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs,
+    check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs, simplex_grid,
 )
 from mocha_torch.env import MochaEnv, SimConfig
+from mocha_torch.metrics import hypervolume, spacing
 from mocha_torch.networks import Actor, distributions
-from mocha_torch.runner.run import Run
 
 
 class PolicyEvaluator:
@@ -63,33 +61,6 @@ class PolicyEvaluator:
         return total.view(self.capacity, self.trials, n_obj)[:P]
 
 
-class RunEvaluator:
-    """A trained run's `PolicyEvaluator` for any number of pairs, NumPy in and out (float64).
-
-    Pairs are evaluated `capacity` at a time, each times `trials` worlds, in one batched
-    rollout. Calling it gives the mean returns `[P, n_obj]`: the searches' `evaluate`.
-    """
-
-    def __init__(self, run: Run, capacity: int, trials: int, seed: int, steps: int | None = None):
-        self.robot = get_robot(run.config.robot)
-        self.evaluator = PolicyEvaluator(run.actor, run.normalizer, self.robot, capacity, trials, run.device,
-                                         seed=seed, steps=steps)
-        self.capacity = capacity
-
-    def returns(self, tradeoffs, designs) -> np.ndarray:
-        """Per-trial returns `[P, trials, n_obj]` for `tradeoffs [P, n_obj]`, `designs [P, design_dim]`."""
-        w = torch.as_tensor(np.asarray(tradeoffs), dtype=torch.float32)
-        d = torch.as_tensor(np.asarray(designs), dtype=torch.float32)
-        out = []  # the evaluator refuses trade-offs off the simplex and designs outside [0, 1]
-        for start in range(0, len(w), self.capacity):
-            chunk = slice(start, start + self.capacity)
-            out.append(self.evaluator.returns(w[chunk], d[chunk]).cpu().double().numpy())
-        return np.concatenate(out)
-
-    def __call__(self, tradeoffs, designs) -> np.ndarray:
-        return self.returns(tradeoffs, designs).mean(axis=1)
-
-
 @dataclass(frozen=True)
 class EvalGrid:
     """A fixed set of (trade-off, design) cells, each rolled out `trials` times for `steps` steps
@@ -111,8 +82,6 @@ def _cross(tradeoffs: torch.Tensor, designs: torch.Tensor, trials: int, steps: i
 def quick_grid(cfg, n_obj: int, design_dim: int, device) -> EvalGrid:
     """Ours: the original design and `eval_designs - 1` Sobol designs x a Das-Dennis grid of
     `eval_partitions`, one rollout of `eval_steps` each."""
-    from mocha_torch.search.pareto import simplex_grid
-
     tradeoffs = torch.as_tensor(simplex_grid(n_obj, cfg.eval_partitions), dtype=torch.float32, device=device)
     original = torch.full((1, design_dim), ORIGINAL_DESIGN_VALUE, device=device)
     others = sample_designs(cfg.eval_designs - 1, design_dim, seed=12345, device=device) if cfg.eval_designs > 1 else original[:0]
@@ -142,8 +111,6 @@ class FrontEvaluation:
                                          seed=seed, steps=grid.steps)
 
     def __call__(self) -> dict:
-        from mocha_torch.search.metrics import hypervolume, spacing
-
         returns = self.evaluator.returns(self.grid.tradeoffs, self.grid.designs).mean(1)  # [P, n_obj] cell means
         returns = returns.cpu().double().numpy()
         return {"hypervolume": hypervolume(returns), "spacing": spacing(returns), "returns": returns}

@@ -12,7 +12,8 @@ from botorch.test_functions import Ackley
 
 from envs import ROBOTS, get_robot
 from envs.builder import compile_design
-from mocha_torch.search import archive_front, hypervolume, initial_population, random_search, search_design_front
+from mocha_torch.metrics import hypervolume
+from mocha_torch.search import archive_front, initial_population, random_search, search_design_front
 from mocha_torch.search import constraints as constraints_module
 from mocha_torch.search.constraints import ConstraintSet, DesignQuantities
 from mocha_torch.search.pareto import random_candidates

@@ -14,7 +14,7 @@ from PIL import Image
 from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.env import MochaEnv
-from mocha_torch.evaluation import RunEvaluator
+from mocha_torch.runner.run import RunEvaluator
 from mocha_torch.render import RenderSetupError
 from mocha_torch.render.design_sets import gallery_entries
 from mocha_torch.render.frames import design_stills, render_trajectory

@@ -11,6 +11,8 @@ from botorch.test_functions import Hartmann
 from pymoo.indicators.hv import HV
 from pymoo.indicators.spacing import SpacingIndicator
 
+from mocha_torch.algorithm.sampling import simplex_grid
+from mocha_torch.metrics import front_metrics, hypervolume, non_dominated, spacing
 from mocha_torch.search import (
     SearchResult,
     SimplexRepair,
@@ -18,16 +20,11 @@ from mocha_torch.search import (
     TurboState,
     archive_front,
     design_pareto_set,
-    front_metrics,
-    hypervolume,
     initial_population,
-    non_dominated,
     project_to_simplex,
     random_search,
     riesz_directions,
     search_design_front,
-    simplex_grid,
-    spacing,
     tradeoffs_with_corners,
     turbo_maximize,
 )

@@ -1,4 +1,4 @@
-"""Trade-off and design sampling, the context grid and the world layout.
+"""Trade-off and design sampling, the Das-Dennis trade-off grid, the context grid and the world layout.
 
 Worlds are laid out as ``[M designs, K trade-offs, C trials]``: world ``n = (m*K + k)*C + c``,
 context ``g = m*K + k`` and each context owns ``C`` consecutive worlds (docs/architecture.md).
@@ -6,6 +6,9 @@ context ``g = m*K + k`` and each context owns ``C`` consecutive worlds (docs/arc
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -58,6 +61,21 @@ def sample_designs(
     """
     engine = torch.quasirandom.SobolEngine(design_dim, scramble=True, seed=seed)
     return engine.draw(M).to(device=device, dtype=dtype)
+
+
+def das_dennis_partitions(n_obj: int, max_points: int) -> int:
+    """Largest partition count whose Das-Dennis lattice has at most `max_points` points."""
+    n_partitions = 1
+    while math.comb(n_partitions + n_obj, n_obj - 1) <= max_points:
+        n_partitions += 1
+    return n_partitions
+
+
+def simplex_grid(n_obj: int, n_partitions: int) -> np.ndarray:
+    """Das-Dennis lattice on the simplex: [E, n_obj], E = C(n_partitions + n_obj - 1, n_obj - 1)."""
+    from pymoo.util.ref_dirs import get_reference_directions  # pymoo only for those who draw a grid
+
+    return get_reference_directions("das-dennis", n_obj, n_partitions=n_partitions)
 
 
 def context_grid(designs: Tensor, tradeoffs: Tensor) -> Tensor:

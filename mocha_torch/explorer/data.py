@@ -17,7 +17,7 @@ from envs.parametric import ParametricRobot
 from mocha_torch.files import read_text, reading
 from mocha_torch.plots import EVAL_KINDS, read_jsonl
 from mocha_torch.search.design_front import design_columns
-from mocha_torch.search.metrics import non_dominated
+from mocha_torch.metrics import non_dominated
 
 SETS = (("front", "Design Pareto set (re-evaluated)", "front.csv"),
         ("archive", "archive front (returns as the search saw them)", "archive_front.csv"),

@@ -10,6 +10,8 @@ from typing import Any
 
 import torch
 
+CHECKPOINT = "checkpoint.pt"
+"""A run directory's checkpoint file, rewritten as training goes."""
 FORMAT = "mocha-torch-checkpoint"
 FORMAT_VERSION = 1
 

@@ -19,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..system import device_name, memory_gib, versions
+from mocha_torch.system import device_name, memory_gib, versions
 
 SYSTEM_FILE = "system.jsonl"
 

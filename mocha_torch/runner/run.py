@@ -1,19 +1,22 @@
-"""A trained run for notebooks: load it, get the policy of a (trade-off, design), act."""
+"""A trained run: load it, get the policy of a (trade-off, design) and act (notebooks), or evaluate
+its policy on many pairs at once (`RunEvaluator`: `evaluate` and the searches)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import torch
 
+from envs import get_robot
 from mocha_torch.algorithm import RunningMeanStd
 from mocha_torch.algorithm.sampling import as_float_tensor, check_designs, check_tradeoffs
 from mocha_torch.env import resolve_device
+from mocha_torch.evaluation import PolicyEvaluator
 from mocha_torch.networks import Actor, Critic, build_actor_critic, distributions
-from mocha_torch.runner.checkpoint import damaged, load_checkpoint
+from mocha_torch.runner.checkpoint import CHECKPOINT, damaged, load_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
-from mocha_torch.runner.trainer import CHECKPOINT
 
 
 @dataclass
@@ -83,3 +86,30 @@ def load_run(path: str | Path, device: str | None = None) -> Run:
         raise damaged(file, e) from None
     return Run(file.parent, config, actor.to(device).eval(), critic.to(device).eval(), normalizer.to(device),
                state["iteration"], state["env_steps"], dims["design_dim"])
+
+
+class RunEvaluator:
+    """A trained run's `PolicyEvaluator` for any number of pairs, NumPy in and out (float64).
+
+    Pairs are evaluated `capacity` at a time, each times `trials` worlds, in one batched
+    rollout. Calling it gives the mean returns `[P, n_obj]`: the searches' `evaluate`.
+    """
+
+    def __init__(self, run: Run, capacity: int, trials: int, seed: int, steps: int | None = None):
+        self.robot = get_robot(run.config.robot)
+        self.evaluator = PolicyEvaluator(run.actor, run.normalizer, self.robot, capacity, trials, run.device,
+                                         seed=seed, steps=steps)
+        self.capacity = capacity
+
+    def returns(self, tradeoffs, designs) -> np.ndarray:
+        """Per-trial returns `[P, trials, n_obj]` for `tradeoffs [P, n_obj]`, `designs [P, design_dim]`."""
+        w = torch.as_tensor(np.asarray(tradeoffs), dtype=torch.float32)
+        d = torch.as_tensor(np.asarray(designs), dtype=torch.float32)
+        out = []  # the evaluator refuses trade-offs off the simplex and designs outside [0, 1]
+        for start in range(0, len(w), self.capacity):
+            chunk = slice(start, start + self.capacity)
+            out.append(self.evaluator.returns(w[chunk], d[chunk]).cpu().double().numpy())
+        return np.concatenate(out)
+
+    def __call__(self, tradeoffs, designs) -> np.ndarray:
+        return self.returns(tradeoffs, designs).mean(axis=1)

@@ -17,9 +17,10 @@ from typing import Any, Callable, Sequence
 
 import torch
 
+from mocha_torch.runner.checkpoint import CHECKPOINT
 from mocha_torch.runner.config import TrainConfig, build_config, flatten, load_config_file
 from mocha_torch.runner.stopping import StopRequest
-from mocha_torch.runner.trainer import CHECKPOINT, Trainer, run_side_by_side
+from mocha_torch.runner.trainer import Trainer, run_side_by_side
 
 SEED_DIR = re.compile(r"seed(\d+)")
 

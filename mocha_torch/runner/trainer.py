@@ -14,16 +14,15 @@ import torch
 from envs import get_robot
 from mocha_torch.algorithm import MOPPO, RunningMeanStd
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
+from mocha_torch.evaluation import FrontEvaluation, mocha_grid, quick_grid
 from mocha_torch.networks import build_actor_critic, param_count
-from mocha_torch.runner.checkpoint import damaged, load_checkpoint, save_checkpoint
+from mocha_torch.runner.checkpoint import CHECKPOINT, damaged, load_checkpoint, save_checkpoint
 from mocha_torch.runner.config import TrainConfig, build_config, flatten
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
 from mocha_torch.runner.rollout import RolloutCollector
 from mocha_torch.runner.run_lock import training_lock
 from mocha_torch.runner.stopping import StopRequest
-
-CHECKPOINT = "checkpoint.pt"
 
 
 def epoch_grid(cfg: TrainConfig, n_obj: int, design_dim: int, epoch: int, device) -> tuple[torch.Tensor, torch.Tensor]:
@@ -166,8 +165,6 @@ class Trainer:
         """The front of a fixed evaluation grid: `eval` (ours: the original and Sobol designs x a
         Das-Dennis grid) or `eval_mocha` (MOCHA's: Sobol designs x sampled trade-offs, the
         non-dominated cell means); its hypervolume, spacing and cell returns."""
-        from mocha_torch.evaluation import FrontEvaluation, mocha_grid, quick_grid
-
         if kind not in self.evaluations:
             grid = (quick_grid if kind == "eval" else mocha_grid)(self.cfg, self.n_obj, self.env.design_dim, self.device)
             self.evaluations[kind] = FrontEvaluation(grid, self.actor, self.normalizer, self.robot, self.device,

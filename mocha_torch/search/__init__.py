@@ -1,6 +1,5 @@
-"""Generic searches and metrics: NSGA-III Design Pareto front, TuRBO, hypervolume, spacing."""
+"""Generic searches: NSGA-III Design Pareto front, TuRBO."""
 
-from mocha_torch.search.metrics import front_metrics, hypervolume, non_dominated, spacing
 from mocha_torch.search.pareto import (
     SearchResult,
     SimplexRepair,
@@ -12,7 +11,6 @@ from mocha_torch.search.pareto import (
     random_search,
     riesz_directions,
     search_design_front,
-    simplex_grid,
     tradeoffs_with_corners,
 )
 from mocha_torch.search.turbo import TurboConfig, TurboHistory, TurboState, turbo_maximize
@@ -26,16 +24,11 @@ __all__ = [
     "TurboState",
     "archive_front",
     "design_pareto_set",
-    "front_metrics",
-    "hypervolume",
     "initial_population",
-    "non_dominated",
     "project_to_simplex",
     "random_search",
     "riesz_directions",
     "search_design_front",
-    "simplex_grid",
-    "spacing",
     "tradeoffs_with_corners",
     "turbo_maximize",
 ]

@@ -26,14 +26,13 @@ import numpy as np
 
 from envs import get_robot
 from envs.parametric import design_to_scales
+from mocha_torch.algorithm.sampling import das_dennis_partitions, simplex_grid
 from mocha_torch.checks import check_search_fields
-from mocha_torch.evaluation import RunEvaluator
-from mocha_torch.runner.run import Run
+from mocha_torch.metrics import front_metrics
+from mocha_torch.runner.run import Run, RunEvaluator
 from mocha_torch.search.constraints import ConstraintSet
-from mocha_torch.search.metrics import front_metrics
 from mocha_torch.search.pareto import (
-    SearchResult, archive_front, das_dennis_partitions, design_pareto_set, evaluate_candidates, random_candidates,
-    search_design_front, simplex_grid,
+    SearchResult, archive_front, design_pareto_set, evaluate_candidates, random_candidates, search_design_front,
 )
 
 METRICS = ("hypervolume", "spacing", "size")

@@ -23,10 +23,9 @@ import numpy as np
 import torch
 
 from mocha_torch.checks import check_search_fields
-from mocha_torch.evaluation import RunEvaluator
-from mocha_torch.runner.run import Run
+from mocha_torch.metrics import hypervolume
+from mocha_torch.runner.run import Run, RunEvaluator
 from mocha_torch.search.design_front import describe_constraints, search_constraints
-from mocha_torch.search.metrics import hypervolume
 from mocha_torch.search.pareto import tradeoffs_with_corners
 from mocha_torch.search.turbo import TurboConfig, turbo_maximize
 

@@ -20,7 +20,6 @@ set hold feasible candidates only. Random search draws its designs by rejection.
 """
 
 import functools
-import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -33,7 +32,7 @@ from pymoo.core.repair import Repair
 from pymoo.util.ref_dirs import get_reference_directions
 from scipy.stats import qmc
 
-from mocha_torch.search.metrics import non_dominated
+from mocha_torch.metrics import non_dominated
 
 Evaluate = Callable[[torch.Tensor, torch.Tensor], torch.Tensor | np.ndarray]
 DesignConstraints = Callable[[np.ndarray], np.ndarray]
@@ -213,19 +212,6 @@ def _riesz_directions(n_obj: int, n_points: int, seed: int) -> np.ndarray:
 
 def _split(x: np.ndarray, returns: np.ndarray, n_obj: int, g: np.ndarray | None = None) -> SearchResult:
     return SearchResult(tradeoffs=x[:, :n_obj], designs=x[:, n_obj:], returns=returns, constraints=g)
-
-
-def das_dennis_partitions(n_obj: int, max_points: int) -> int:
-    """Largest partition count whose Das-Dennis lattice has at most `max_points` points."""
-    n_partitions = 1
-    while math.comb(n_partitions + n_obj, n_obj - 1) <= max_points:
-        n_partitions += 1
-    return n_partitions
-
-
-def simplex_grid(n_obj: int, n_partitions: int) -> np.ndarray:
-    """Das-Dennis lattice on the simplex: [E, n_obj], E = C(n_partitions + n_obj - 1, n_obj - 1)."""
-    return get_reference_directions("das-dennis", n_obj, n_partitions=n_partitions)
 
 
 def search_design_front(
