@@ -85,16 +85,16 @@ def test_pareto_hands_over_every_seed_but_the_last_as_it_finishes(run_dir):
 @pytest.mark.skipif(torch.cuda.is_available(), reason="the cpu preset is the default only without a GPU")
 @pytest.mark.parametrize("command", ["pareto", "generalist"])
 def test_without_a_gpu_the_cpu_budget_is_chosen_and_printed(run_dir, command, capsys):
-    from mocha_torch.cli import _search_run, build_parser
+    from mocha_torch.cli import build_parser, search_run
     from mocha_torch.search.design_front import ParetoConfig
     from mocha_torch.search.generalist import GeneralistConfig
     from mocha_torch.search.presets import preset_config
 
     cls, option = {"pareto": (ParetoConfig, "--pop-size"), "generalist": (GeneralistConfig, "--batch")}[command]
-    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, [], option)
+    _, cfg = search_run(build_parser().parse_args([command, str(run_dir)]), cls, [], option)
     assert cfg == preset_config(cls, "cpu")
     assert capsys.readouterr().out == f"budget (cpu): {cfg.describe()}; pass {option} etc. to change it\n"
-    _, cfg = _search_run(build_parser().parse_args([command, str(run_dir)]), cls, ["--steps", "7"], option)
+    _, cfg = search_run(build_parser().parse_args([command, str(run_dir)]), cls, ["--steps", "7"], option)
     assert cfg == preset_config(cls, "cpu", steps=7) and "of 7 steps" in capsys.readouterr().out
 
 
