@@ -93,7 +93,8 @@ def test_without_a_gpu_the_cpu_budget_is_chosen_and_printed(run_dir, command, ca
     cls, option = {"pareto": (ParetoConfig, "--pop-size"), "generalist": (GeneralistConfig, "--batch")}[command]
     _, cfg = search_run(build_parser().parse_args([command, str(run_dir)]), cls, [], option)
     assert cfg == preset_config(cls, "cpu")
-    assert capsys.readouterr().out == f"budget (cpu): {cfg.describe()}; pass {option} etc. to change it\n"
+    assert capsys.readouterr().out == (f"device cpu (torch sees no GPU); budget (cpu): {cfg.describe()}; pass {option} "
+                                       f"etc. to change it\n")
     _, cfg = search_run(build_parser().parse_args([command, str(run_dir)]), cls, ["--steps", "7"], option)
     assert cfg == preset_config(cls, "cpu", steps=7) and "of 7 steps" in capsys.readouterr().out
 
@@ -171,7 +172,8 @@ def test_generalist_refuses_too_few_tradeoffs_for_the_corners(run_dir):
 def test_evaluate_prints_returns_with_standard_errors(run_dir, capsys):
     main(["evaluate", str(run_dir), "--design", "0.5,0.5,0.5,0.5,0.5,0.5", "--tradeoff", "0.2,0.3,0.5",
           "--trials", "3", "--steps", "20"])
-    lines = capsys.readouterr().out.strip().splitlines()
+    device, *lines = capsys.readouterr().out.strip().splitlines()
+    assert device.startswith("device cpu")  # the run's own
     assert [line.split(":")[0].strip() for line in lines] == OBJECTIVES
     assert all("+-" in line and "standard error over 3 rollouts" in line for line in lines)
 

@@ -1,9 +1,12 @@
-"""The checks of command-line input that the commands share: vectors, robots, devices, output paths."""
+"""The command-line input checks the commands share (vectors, robots, devices, output paths), and how
+they name the device they chose."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
+
+import torch
 
 DEVICE_HELP = "torch device for the rollouts (default: the run's, or cpu without a GPU)"
 
@@ -34,10 +37,14 @@ def robot_argument(text: str) -> str:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+def device_note(device: torch.device | str) -> str:
+    """`device cpu (torch sees no GPU)`, `device cuda:0`: the device a command chose, for its output."""
+    device = torch.device(device)
+    return f"device {device}" + ("" if device.type == "cuda" or torch.cuda.is_available() else " (torch sees no GPU)")
+
+
 def check_device(device: str | None, fix: str = "use --device cpu") -> None:
     """Refuse a `--device` that torch cannot use here, before anything is built."""
-    import torch
-
     if device is None:
         return
     if device != "cpu" and device != "cuda" and not device.startswith("cuda:"):

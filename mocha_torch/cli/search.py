@@ -3,7 +3,7 @@ device's preset and the search options (parsed by tyro)."""
 
 from __future__ import annotations
 
-from mocha_torch.cli.inputs import DEVICE_HELP, check_device
+from mocha_torch.cli.inputs import DEVICE_HELP, check_device, device_note
 
 
 def add_parsers(sub) -> None:
@@ -46,7 +46,7 @@ def search_config(args, cls, options: list[str], preset: str | None = None, prog
 
 
 def search_run(args, cls, options: list[str], first_option: str):
-    """The run of `pareto` / `generalist` and its search config, with the budget chosen printed."""
+    """The run of `pareto` / `generalist` and its search config, with the device and budget chosen printed."""
     from envs import get_robot
     from mocha_torch.runner.run import load_run
     from mocha_torch.search.constraints import ConstraintSet
@@ -59,7 +59,8 @@ def search_run(args, cls, options: list[str], first_option: str):
     preset = preset_name(run.device)
     cfg = search_config(args, cls, options, preset)
     ConstraintSet(get_robot(run.config.robot), cfg.constraints)  # refuses an unreadable one before it is printed
-    print(f"budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it", flush=True)
+    print(f"{device_note(run.device)}; budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it",
+          flush=True)
     return run, cfg
 
 

@@ -126,12 +126,26 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
                              f"or choose another --run-dir")
         if dist.is_main:
             check_writable(run_dir, "--run-dir")
+            print(_preset_note(args.preset), flush=True)
         several = args.seeds is not None
         trainers = start_seeds(cfg, args.seeds, run_dir) if several else [Trainer(cfg, run_dir, dist=dist)]
     if several:
         train_seeds(trainers)
     else:
         trainers[0].run()
+
+
+def _preset_note(preset: str | None) -> str:
+    """`preset cpu (the default where torch sees no GPU)`: the preset a new run trains with (the
+    logger names its device)."""
+    import torch
+
+    from mocha_torch.runner.config import default_preset
+
+    if preset is not None:
+        return f"preset {preset}"
+    gpu = torch.cuda.is_available()
+    return f"preset {default_preset(gpu)} (the default where torch sees {'a' if gpu else 'no'} GPU)"
 
 
 def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) -> dict:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mocha_torch.checks import check_count
 from mocha_torch.cli.inputs import (
-    DEVICE_HELP, check_device, check_output_file, parse_vector, robot_argument, robot_help,
+    DEVICE_HELP, check_device, check_output_file, device_note, parse_vector, robot_argument, robot_help,
 )
 
 
@@ -89,6 +89,7 @@ def cmd_evaluate(args) -> None:
         check_count(f"--{name}", getattr(args, name), low)
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
+    print(device_note(run.device), flush=True)
     robot = get_robot(run.config.robot)
     returns = RunEvaluator(run, 1, args.trials, seed=args.seed, steps=args.steps).returns([tradeoff], [design])[0]
     mean = returns.mean(0)
@@ -119,6 +120,7 @@ def _render_rollout(args):
     tradeoff = parse_vector(args.tradeoff, "tradeoff") if args.tradeoff is not None else None
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
+    print(device_note(run.device), flush=True)
     if args.from_set:
         design, w_tilde = set_entry(args.from_set, args.index, get_robot(run.config.robot))
         tradeoff = w_tilde if tradeoff is None else tradeoff

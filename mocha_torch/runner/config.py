@@ -367,11 +367,16 @@ def load_config_file(path: str | Path) -> dict[str, Any]:
     return flatten(data)
 
 
+def default_preset(cuda_available: bool) -> str:
+    """The preset of a run that names none: paper where torch sees a GPU, else cpu."""
+    return "paper" if cuda_available else "cpu"
+
+
 def resolve(robot: str, preset: str | None, file_overrides: dict[str, Any], cli_overrides: dict[str, Any],
             cuda_available: bool) -> TrainConfig:
-    """Defaults (MOCHA's recipe) < preset (paper if a GPU is there, else cpu) < file < command line."""
+    """Defaults (MOCHA's recipe) < preset (`default_preset` if None) < file < command line."""
     if preset is None:
-        preset = "paper" if cuda_available else "cpu"
+        preset = default_preset(cuda_available)
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
     if file_overrides.get("robot", robot) != robot:

@@ -20,6 +20,7 @@ from envs.builder import compile_design
 from envs.parametric import ParametricRobot
 from mocha_torch.sim import MAX_COUNT
 from mocha_torch.sim.design_fields import DesignBatch, design_fields
+from mocha_torch.sim.warp_runtime import init_warp
 
 # Solver iteration limits are expected with MO-Playground's low iteration counts; printing
 # them costs a host sync per step. Contact and constraint overflows stay on.
@@ -89,9 +90,7 @@ class BatchedSimulator:
                              f"{self.capacity.njmax} constraint rows each exceed the {MAX_COUNT} MuJoCo Warp holds "
                              f"(32-bit counts); use fewer worlds or a smaller SimConfig(nconmax=..., njmax=...).")
         self._wp_device = warp_device(device)
-        wp.config.quiet = True  # no start-up banner
-        wp.config.log_level = max(wp.config.log_level, wp.LOG_WARNING)  # no per-kernel load messages
-        wp.init()
+        init_warp()
         with wp.ScopedDevice(self._wp_device):
             self.model = mjw.put_model(self.base_model, batch_sizes={f: num_worlds for f in self.fields})
             self.model.opt.warn_overflow = int(self.model.opt.warn_overflow) & ~int(EXPECTED_OVERFLOWS)
