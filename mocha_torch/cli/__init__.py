@@ -1,8 +1,8 @@
 """The command line: `mocha-torch train | pareto | generalist | evaluate | render | gallery | explore | export-design`.
 
-One module per command family adds its commands' parsers (`add_parsers`) and holds their bodies,
-`cmd_NAME` for command NAME; a new family is a module here, named in `FAMILIES` and its bodies
-imported below (where `main` finds them).
+One module per command family adds its commands' parsers and holds their bodies, `cmd_NAME` for
+command NAME (`main` finds it here, by name). A new family is a module, its parsers and bodies
+imported below in one line, and its parsers named in `PARSERS`.
 """
 
 from __future__ import annotations
@@ -10,12 +10,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from mocha_torch.cli import search, train, view
-from mocha_torch.cli.search import cmd_generalist, cmd_pareto, search_config, search_run
-from mocha_torch.cli.train import cmd_train, train_config
-from mocha_torch.cli.view import cmd_evaluate, cmd_explore, cmd_export_design, cmd_gallery, cmd_render
+from mocha_torch.cli.search import add_search_parsers, cmd_generalist, cmd_pareto, search_config, search_run
+from mocha_torch.cli.train import add_train_parsers, cmd_train, train_config
+from mocha_torch.cli.view import add_view_parsers, cmd_evaluate, cmd_explore, cmd_export_design, cmd_gallery, cmd_render
 
-FAMILIES = (train, search, view)
+PARSERS = (add_train_parsers, add_search_parsers, add_view_parsers)
 """In the order `mocha-torch --help` lists their commands."""
 CONFIG_COMMANDS = {"train": "robot", "pareto": "run_dir", "generalist": "run_dir"}
 """Commands whose config options (every field of their config dataclass) tyro parses, and their
@@ -29,8 +28,8 @@ __all__ = ["build_parser", "cmd_evaluate", "cmd_explore", "cmd_export_design", "
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mocha-torch", description="Multi-objective robot co-design with hypernetworks.")
     sub = parser.add_subparsers(dest="command", required=True)
-    for family in FAMILIES:
-        family.add_parsers(sub)
+    for add_parsers in PARSERS:
+        add_parsers(sub)
     parser.commands = sub.choices  # name -> its parser, for errors that name the command's own options
     return parser
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from mocha_torch.cli.inputs import DEVICE_HELP, check_device, device_note
 
 
-def add_parsers(sub) -> None:
+def add_search_parsers(sub) -> None:
     budget_help = ("Defaults: the gpu preset on a GPU, the cpu preset on the CPU (docs/search.md); options "
                    "override them.")
     for name, about, description in (

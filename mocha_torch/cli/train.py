@@ -12,7 +12,7 @@ RESUME_OPTIONS = ("steps", "progress")
 """Config fields that `train --resume` may change; every other field is the run's own."""
 
 
-def add_parsers(sub) -> None:
+def add_train_parsers(sub) -> None:
     from mocha_torch.runner.config import PRESETS
 
     # no abbreviations: `--seed` is a config option, not short for `--seeds`

@@ -13,7 +13,7 @@ from mocha_torch.cli.inputs import (
 )
 
 
-def add_parsers(sub) -> None:
+def add_view_parsers(sub) -> None:
     evaluate = sub.add_parser("evaluate", help="vector return of one design and trade-off, with its standard error")
     evaluate.add_argument("run_dir")
     evaluate.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim")
