@@ -1,4 +1,4 @@
-"""The command line: `mocha-torch train | export-design | evaluate | pareto | generalist | render | gallery`."""
+"""The command line: `mocha-torch train | export-design | export | evaluate | pareto | generalist | render | gallery | explore`."""
 
 from __future__ import annotations
 
@@ -202,6 +202,33 @@ def cmd_export_design(args: argparse.Namespace) -> None:
         print(f"wrote {args.output}")
 
 
+def cmd_export(args) -> None:
+    """A bundle of one (trade-off, design): robot.xml, policy.onnx, bundle.json (docs/export.md)."""
+    from mocha_torch.extras import MissingExtraError, require
+
+    try:
+        require("export", "mocha-torch export")
+    except MissingExtraError as e:
+        raise SystemExit(f"error: {e}") from None
+    from mocha_torch.export import export_bundle
+    from mocha_torch.export.bundle import check_folder
+
+    _check_rollout_options(args)
+    check_folder(args.output)
+    run, tradeoff, design = _run_and_pair(args)
+    source = {"set": str(Path(args.from_set).absolute()), "index": args.index} if args.from_set else {}
+    try:
+        bundle = export_bundle(run, tradeoff, design, args.output, args.trials, args.seed, args.steps, source)
+    except RuntimeError as e:
+        raise SystemExit(f"error: {e}") from None
+    policy = bundle["policy"]
+    returns = ", ".join(f"{n} {m:.1f} +- {bundle['returns']['standard_error'][n]:.1f}"
+                        for n, m in bundle["returns"]["mean"].items())
+    print(f"wrote {args.output}: robot.xml, policy.onnx ({policy['parameters']:,} parameters; ONNX Runtime's "
+          f"actions within {policy['onnx_check']['max_abs_difference']:.1e} of mocha-torch's), bundle.json; "
+          f"return over {args.trials} rollouts: {returns}")
+
+
 def search_config(args, cls, options: list[str], preset: str | None = None, prog: str | None = None):
     """The search config dataclass `cls`: preset `preset` (default: the one for `args.device`, or
     for this machine) with `args.constraints`, then the search options in `options` (parsed by tyro;
@@ -267,43 +294,38 @@ def cmd_generalist(args, options: list[str]) -> None:
 
 
 def cmd_evaluate(args) -> None:
-    import numpy as np
-
     from envs import get_robot
-    from mocha_torch.evaluation import RunEvaluator
+    from mocha_torch.evaluation import pair_returns
     from mocha_torch.runner.run import load_run
 
     design, tradeoff = _parse_vector(args.design, "design"), _parse_vector(args.tradeoff, "tradeoff")
-    for name, low in (("trials", 1), ("steps", 1), ("seed", 0)):
-        check_count(f"--{name}", getattr(args, name), low)
+    _check_rollout_options(args)
     _check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     robot = get_robot(run.config.robot)
-    returns = RunEvaluator(run, 1, args.trials, seed=args.seed, steps=args.steps).returns([tradeoff], [design])[0]
-    mean = returns.mean(0)
-    sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros_like(mean)
+    mean, sem = pair_returns(run, tradeoff, design, args.trials, args.seed, args.steps)
     for name, m, e in zip(robot.objective_names, mean, sem):
         print(f"{name:>8}: {m:10.2f} +- {e:.2f} (standard error over {args.trials} rollouts)")
 
 
-def _render_rollout(args):
-    """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
+def _check_rollout_options(args) -> None:
+    for name, low in (("trials", 1), ("steps", 1), ("seed", 0)):
+        check_count(f"--{name}", getattr(args, name), low)
+
+
+def _run_and_pair(args):
+    """The run and the (trade-off, design) that `render` and `export` take: --design and --tradeoff,
+    or an entry of --from-set (its w~, unless --tradeoff is given)."""
     from envs import get_robot
     from mocha_torch.render.design_sets import set_entry
-    from mocha_torch.render.trajectory import rollout_trajectory
     from mocha_torch.runner.run import load_run
 
-    if args.run_dir is None:
-        raise SystemExit("error: give RUN_DIR (a trained run) or --trajectory FILE (a saved rollout)")
     if (args.from_set is None) != (args.index is None):
         raise SystemExit("error: --from-set FILE and --index I go together")
     if args.from_set and args.design:
         raise SystemExit("error: --from-set gives the design; leave out --design")
     if not args.from_set and (args.design is None or args.tradeoff is None):
         raise SystemExit("error: give --design and --tradeoff, or --from-set FILE --index I")
-    if args.steps is not None:
-        check_count("--steps", args.steps)
-    check_count("--seed", args.seed, 0)
     design = _parse_vector(args.design, "design") if args.design is not None else None
     tradeoff = _parse_vector(args.tradeoff, "tradeoff") if args.tradeoff is not None else None
     _check_device(args.device)
@@ -314,6 +336,20 @@ def _render_rollout(args):
         if tradeoff is None:
             raise SystemExit(f"error: the entries of {args.from_set} are designs without a trade-off; "
                              f"give one with --tradeoff")
+    return run, tradeoff, design
+
+
+def _render_rollout(args):
+    """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
+    from envs import get_robot
+    from mocha_torch.render.trajectory import rollout_trajectory
+
+    if args.run_dir is None:
+        raise SystemExit("error: give RUN_DIR (a trained run) or --trajectory FILE (a saved rollout)")
+    if args.steps is not None:
+        check_count("--steps", args.steps)
+    check_count("--seed", args.seed, 0)
+    run, tradeoff, design = _run_and_pair(args)
     traj = rollout_trajectory(run, tradeoff, design, args.steps, args.seed)
     returns = ", ".join(f"{n} {r:.1f}" for n, r in zip(get_robot(traj.robot).objective_names, traj.returns))
     print(f"rolled out {len(traj.rewards)} steps of {traj.robot}: return {returns}")
@@ -454,23 +490,14 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("run_dir")
     evaluate.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim")
     evaluate.add_argument("--tradeoff", required=True, help="comma-separated trade-off on the simplex")
-    evaluate.add_argument("--trials", type=int, default=16, help="rollouts (default 16)")
-    evaluate.add_argument("--steps", type=int, default=500, help="episode length (default 500)")
-    evaluate.add_argument("--seed", type=int, default=0, help="reset-noise seed (default 0)")
-    evaluate.add_argument("--device", help=device_help)
+    _add_rollout_options(evaluate, device_help)
 
     video = sub.add_parser("render", help="video (.mp4 or .gif) of a rollout of one design and trade-off",
                            description="Roll out the deterministic policy H(w, d) of a trained run and render it "
                                        "with MuJoCo's offscreen renderer. The rollout can be saved with "
                                        "--save-trajectory (small) and rendered elsewhere with --trajectory.")
     video.add_argument("run_dir", nargs="?", help="the trained run (not with --trajectory)")
-    video.add_argument("--design", help="comma-separated design in [0,1]^design_dim")
-    video.add_argument("--tradeoff", help="comma-separated trade-off on the simplex (with --from-set: instead of "
-                                          "the entry's w~)")
-    video.add_argument("--from-set", metavar="FILE", help="design and w~ of an entry of RUN_DIR/pareto/front.json, "
-                                                          "or a design of RUN_DIR/generalist/generalist.json (then "
-                                                          "give --tradeoff)")
-    video.add_argument("--index", type=int, help="which entry of --from-set (from 0)")
+    _add_pair_options(video)
     video.add_argument("--trajectory", metavar="FILE", help="render a rollout saved with --save-trajectory; no run needed")
     video.add_argument("--save-trajectory", metavar="FILE", help="save the rollout (.npz: qpos per step, the MJCF)")
     video.add_argument("--no-video", action="store_true", help="only save the rollout (with --save-trajectory)")
@@ -508,12 +535,43 @@ def build_parser() -> argparse.ArgumentParser:
     explore.add_argument("--no-pictures", action="store_true", help="leave out the pictures of the designs "
                                                                     "(rendering needs EGL or OSMesa)")
 
+    bundle = sub.add_parser("export", help="the robot and its controller for use outside mocha-torch: robot.xml, "
+                                           "policy.onnx, bundle.json",
+                            description="Write one design's MJCF (robot.xml), the deterministic policy H(w~, d) "
+                                        "as ONNX with the observation normaliser inside (policy.onnx: raw "
+                                        "observation in, control out) and bundle.json (design, trade-off, "
+                                        "observation layout, timestep, evaluate's returns) into a folder "
+                                        "(docs/export.md). Needs pip install 'mocha-torch[export]'.")
+    bundle.add_argument("run_dir", help="the trained run")
+    _add_pair_options(bundle)
+    bundle.add_argument("-o", "--output", required=True, metavar="DIR", help="the bundle's folder (created)")
+    _add_rollout_options(bundle, device_help)
+
     export = sub.add_parser("export-design", help="write the MJCF of one design")
     export.add_argument("robot", type=_robot, help=robot_help)
     export.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim (1/3 is the original)")
     export.add_argument("-o", "--output", default="-", help="output file (default: stdout)")
     parser.commands = sub.choices  # name -> its parser, for errors that name the command's own options
     return parser
+
+
+def _add_pair_options(parser: argparse.ArgumentParser) -> None:
+    """The (trade-off, design) options of `render` and `export` (`_run_and_pair` reads them)."""
+    parser.add_argument("--design", help="comma-separated design in [0,1]^design_dim")
+    parser.add_argument("--tradeoff", help="comma-separated trade-off on the simplex (with --from-set: instead of "
+                                           "the entry's w~)")
+    parser.add_argument("--from-set", metavar="FILE", help="design and w~ of an entry of RUN_DIR/pareto/front.json, "
+                                                           "or a design of RUN_DIR/generalist/generalist.json (then "
+                                                           "give --tradeoff)")
+    parser.add_argument("--index", type=int, help="which entry of --from-set (from 0)")
+
+
+def _add_rollout_options(parser: argparse.ArgumentParser, device_help: str) -> None:
+    """The rollout options of `evaluate` and `export`'s returns."""
+    parser.add_argument("--trials", type=int, default=16, help="rollouts (default 16)")
+    parser.add_argument("--steps", type=int, default=500, help="episode length (default 500)")
+    parser.add_argument("--seed", type=int, default=0, help="reset-noise seed (default 0)")
+    parser.add_argument("--device", help=device_help)
 
 
 def _keep_vector_values(argv: list[str]) -> list[str]:
@@ -559,6 +617,8 @@ def main(argv: list[str] | None = None) -> None:
             {"pareto": cmd_pareto, "generalist": cmd_generalist}[args.command](args, options)
         elif args.command == "export-design":
             cmd_export_design(args)
+        elif args.command == "export":
+            cmd_export(args)
         else:
             {"evaluate": cmd_evaluate, "render": cmd_render, "gallery": cmd_gallery,
              "explore": cmd_explore}[args.command](args)

@@ -125,9 +125,13 @@ class MochaEnv:
         self.designs.copy_(d)
         self.start_qpos.copy_(torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse])
 
-    def reset(self) -> torch.Tensor:
-        """Restart every world with its design; returns `obs [N, obs_dim]`."""
-        self._reset_worlds(torch.ones(self.num_worlds, dtype=torch.bool, device=self.device))
+    def reset(self, noise: torch.Tensor | None = None) -> torch.Tensor:
+        """Restart every world with its design; returns `obs [N, obs_dim]`. `noise`: the uniform draw
+        `[N, nq - 3]` of the start's joint noise (default: from this env's generator)."""
+        if noise is not None:
+            self._check_tensor(noise, "noise", self.reset_noise_shape, "(num_worlds, nq - 3)",
+                               "draw it uniformly in [0, 1)")
+        self._reset_worlds(torch.ones(self.num_worlds, dtype=torch.bool, device=self.device), noise)
         self.sim.overflow.zero_()
         return self.observe()
 

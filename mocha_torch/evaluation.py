@@ -90,6 +90,14 @@ class RunEvaluator:
         return self.returns(tradeoffs, designs).mean(axis=1)
 
 
+def pair_returns(run: Run, tradeoff, design, trials: int, seed: int, steps: int | None = None):
+    """`evaluate`'s numbers: the mean return `[n_obj]` of one (trade-off, design) over `trials`
+    rollouts, and its standard error (zero for one rollout)."""
+    returns = RunEvaluator(run, 1, trials, seed=seed, steps=steps).returns([tradeoff], [design])[0]
+    sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros(returns.shape[1])
+    return returns.mean(0), sem
+
+
 @dataclass(frozen=True)
 class EvalGrid:
     """A fixed set of (trade-off, design) cells, each rolled out `trials` times for `steps` steps

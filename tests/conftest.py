@@ -10,7 +10,8 @@ import pytest
 os.environ["COLUMNS"] = "1000"
 
 REQUIRED = ["torch", "warp", "mujoco", "mujoco_warp", "pymoo", "moocore", "botorch", "gpytorch",
-            "torch.utils.tensorboard", "matplotlib", "tqdm", "tyro", "imageio_ffmpeg"]
+            "torch.utils.tensorboard", "matplotlib", "tqdm", "tyro", "imageio_ffmpeg",
+            "onnx", "onnxscript", "onnxruntime", "gymnasium", "mo_gymnasium"]
 
 missing = []
 for name in REQUIRED:

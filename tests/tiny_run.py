@@ -32,9 +32,9 @@ def tiny_config(robot: str = "cheetah", **overrides):
                          "progress": False, "checkpoint_every": 1, **TINY, **overrides})
 
 
-def train_tiny(path: Path, robot: str = "cheetah") -> Path:
-    """A real run of one iteration in `path`."""
-    Trainer(tiny_config(robot), path).run()
+def train_tiny(path: Path, robot: str = "cheetah", **overrides) -> Path:
+    """A real run of one iteration in `path` (`overrides`: config fields, e.g. arch="mlp")."""
+    Trainer(tiny_config(robot, **overrides), path).run()
     return path
 
 

@@ -55,28 +55,50 @@ def tracking_camera(model: mujoco.MjModel, size: float) -> mujoco.MjvCamera:
     return camera
 
 
+class StateRenderer:
+    """Pictures `[height, width, 3]` (uint8) of one design's states, one `draw(qpos, qvel)` at a time.
+
+    `camera`: one of the model's by name (the robots have `side`, 3 m beside the torso); default
+    `tracking_camera`, sized to the robot at `start_qpos` (default: its `start` keyframe)."""
+
+    def __init__(self, mjcf: str, robot: str, width: int, height: int, camera: str | None = None,
+                 start_qpos: np.ndarray | None = None):
+        use_gl_backend()
+        self.model = scene_model(mjcf, width, height)
+        if camera is not None and camera not in {self.model.camera(i).name for i in range(self.model.ncam)}:
+            raise ValueError(f"the {robot} model has no camera {camera!r}; use side, or none for the tracking camera")
+        size = robot_size(self.model, self.model.key("start").qpos if start_qpos is None else start_qpos)
+        self.view = camera or tracking_camera(self.model, size)
+        self.data = mujoco.MjData(self.model)
+        self.renderer = _renderer(self.model, size, height, width)
+
+    def draw(self, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
+        self.data.qpos[:], self.data.qvel[:] = qpos, qvel
+        mujoco.mj_forward(self.model, self.data)
+        self.renderer.update_scene(self.data, camera=self.view)
+        return self.renderer.render()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self) -> StateRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
 def render_trajectory(traj: Trajectory, width: int = 640, height: int = 480, camera: str | None = None,
                       fps: float = 30.0) -> np.ndarray:
     """Frames `[F, height, width, 3]` (uint8) of `traj` in real time at `fps`: each frame shows the
-    state nearest its time. `camera`: one of the model's by name (the robots have `side`, 3 m
-    beside the torso); default `tracking_camera`, sized to the robot's start pose."""
+    state nearest its time, from `camera` (`StateRenderer`'s; the tracking one sized to the start)."""
     check_video_options(width, height, fps)
-    use_gl_backend()
-    model = scene_model(traj.mjcf, width, height)
-    if camera is not None and camera not in {model.camera(i).name for i in range(model.ncam)}:
-        raise ValueError(f"the {traj.robot} model has no camera {camera!r}; use side, or none for the tracking camera")
-    size = robot_size(model, traj.qpos[0])
-    view = camera or tracking_camera(model, size)
     duration = (len(traj.qpos) - 1) * traj.dt
     states = np.rint(np.arange(int(duration * fps + 1e-6) + 1) / fps / traj.dt).astype(int)
     frames = np.empty((len(states), height, width, 3), dtype=np.uint8)
-    data = mujoco.MjData(model)
-    with _renderer(model, size, height, width) as renderer:
+    with StateRenderer(traj.mjcf, traj.robot, width, height, camera, traj.qpos[0]) as scene:
         for i, state in enumerate(states):
-            data.qpos[:], data.qvel[:] = traj.qpos[state], traj.qvel[state]
-            mujoco.mj_forward(model, data)
-            renderer.update_scene(data, camera=view)
-            frames[i] = renderer.render()
+            frames[i] = scene.draw(traj.qpos[state], traj.qvel[state])
     return frames
 
 

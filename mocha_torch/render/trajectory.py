@@ -48,7 +48,7 @@ class Trajectory:
         return cls(**(values | {"robot": str(values["robot"]), "mjcf": str(values["mjcf"]), "dt": float(values["dt"])}))
 
 
-class _RecordingEnv(MochaEnv):
+class RecordingEnv(MochaEnv):
     """`MochaEnv` that keeps the state each step reached: `step` restarts a finished episode
     before it returns, and a video should end on the pose that finished it."""
 
@@ -65,7 +65,7 @@ def rollout_trajectory(run: Run, tradeoff, design, steps: int | None = None, see
         raise ValueError(f"steps must be a positive integer, got {steps}")
     robot = get_robot(run.config.robot)
     policy = run.policy(tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
-    env = _RecordingEnv(robot, 1, run.device, seed)
+    env = RecordingEnv(robot, 1, run.device, seed)
     env.set_designs(torch.as_tensor(design, dtype=torch.float32).reshape(1, -1))
     obs = env.reset()
     qpos, qvel, rewards = [env.qpos[0].clone()], [env.qvel[0].clone()], []
