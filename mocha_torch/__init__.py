@@ -29,4 +29,26 @@ def load_run(path, device=None):
     return _load_run(path, device)
 
 
+def __getattr__(name: str):
+    """`mocha_torch.gym` and `mocha_torch.export` on first use: each needs its extra (mocha_torch.extras)."""
+    if name in ("gym", "export"):
+        import importlib
+
+        return importlib.import_module(f"mocha_torch.{name}")
+    raise AttributeError(f"module 'mocha_torch' has no attribute {name!r}")
+
+
+def _register_gym_ids() -> None:
+    """Where gymnasium is installed, make `gymnasium.make("mocha/Cheetah-v0", design=d)` and the other ids
+    work (mocha_torch.gym.registration); without it mocha_torch imports all the same."""
+    from mocha_torch.extras import installed
+
+    if installed("gymnasium"):
+        from mocha_torch.gym.registration import register
+
+        register()
+
+
+_register_gym_ids()
+
 __all__ = ["design_mjcf", "load_run", "make_env"]

@@ -10,6 +10,7 @@ and is a row of docs/reliability.md. Regenerate the document's tables after edit
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 import random
@@ -25,6 +26,7 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Callable
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
@@ -32,10 +34,12 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # toy_env, also when run as a script
 
 import mocha_torch as mt  # noqa: E402
+import mocha_torch.gym as mg  # noqa: E402
 from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from mocha_torch.env import SimConfig  # noqa: E402
+from mocha_torch.extras import MissingExtraError  # noqa: E402
 from mocha_torch.runner.config import SpeedConfig, build_config, flatten  # noqa: E402
 from tiny_run import D6, TINY_OPTIONS, TINY_STEPS, W3, one_entry_front, snapshot, tiny_config  # noqa: E402
 from toy_env import SMALL_RECIPE, ToyEnv  # noqa: E402
@@ -69,6 +73,8 @@ class Case:
     """Not fixed yet: where the fix belongs. The test is a strict xfail until then."""
     fuzzed: bool = False
     """Found by the fuzzing tests (tests/test_fuzz_*.py) before it was fixed."""
+    without: tuple[str, ...] = ()
+    """Modules the case runs without, as if not installed (an optional extra's)."""
 
 
 def cli(boundary: str, command: str, error: str, problem: str, fix: str, **kw) -> Case:
@@ -149,7 +155,7 @@ DAMAGED_ENTRIES: dict[str, tuple[str, Any, str, str]] = {
 }
 """Checkpoints whose entries do not fit what their config builds: refused when loaded into it."""
 
-T, E, V = "CLI train", "CLI evaluate", "CLI render, gallery"
+T, E, V, X, G = "CLI train", "CLI evaluate", "CLI render, gallery", "CLI export", "Gymnasium API"
 
 
 CASES: list[Case] = [
@@ -388,6 +394,56 @@ CASES: list[Case] = [
         "clip it to [0, 1] (d = 1/3 is the original robot)"),
     cli("CLI export-design", f"export-design cheetah --design {D6} -o {{tmp}}/missing/x.xml", "exit 1",
         "cannot write -o", "check that its folder exists and is writable"),
+    # --- mocha-torch export ------------------------------------------------------------------
+    cli(X, f"export {{run}} --design 1.5,0.5,0.5,0.5,0.5,0.5 --tradeoff {W3} -o {{tmp}}/b", "exit 1",
+        "designs lie outside [0, 1]", "rescale them to the unit box or d.clamp(0, 1)"),
+    cli(X, f"export {{run}} --design {D6} --tradeoff 1,1,0 -o {{tmp}}/b", "exit 1",
+        "trade-offs are off the simplex: rows must sum to 1", "renormalise"),
+    cli(X, f"export {{run}} --design {D6} -o {{tmp}}/b", "exit 1", "give --design and --tradeoff",
+        "or --from-set FILE --index I"),
+    cli(X, "export {run} --from-set {tmp}/front.json --index 5 -o {tmp}/b", "exit 1",
+        "--index 5 is out of range: ", "choose 0..0", files={"front.json": one_entry_front()}),
+    cli(X, f"export {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/b", "exit 1",
+        "already holds a bundle (bundle.json)", "choose another -o folder or move those files away (nothing was "
+        "overwritten)", files={"b/bundle.json": "{}"}),
+    cli(X, f"export {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/b", "exit 1",
+        "is a file; name a folder", "name a folder for the bundle", files={"b": "not a folder"}),
+    cli(X, f"export {{tmp}}/run --design {D6} --tradeoff {W3} -o {{tmp}}/b", "exit 1",
+        "is truncated or is not a torch checkpoint", "or start a new run",
+        files={"run/checkpoint.pt": CORRUPT["random"][1]}),
+    cli(X, f"export {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/b --trials 0", "exit 1",
+        "--trials must be a positive integer, got 0", "must be a positive integer"),
+    cli(X, f"export {{run}} --design {D6} --tradeoff {W3} -o {{tmp}}/b", "exit 1",
+        "mocha-torch export needs onnxscript (not installed here)", "pip install 'mocha-torch[export]'",
+        without=("onnxscript",)),
+    api(X, "import mocha_torch.export", "MissingExtraError", "mocha_torch.export needs onnxruntime (not installed "
+        "here)", "pip install 'mocha-torch[export]'", lambda fx: importlib.import_module("mocha_torch.export"),
+        without=("onnxruntime",)),
+    # --- Gymnasium API (mocha_torch.gym) ------------------------------------------------------
+    api(G, 'mocha_torch.gym.make("ant")', "ValueError", "unknown robot 'ant'", "choose one of: cheetah, hopper, walker",
+        lambda fx: mg.make("ant")),
+    api(G, 'mocha_torch.gym.make("cheetah", design=[1.5] * 6)', "ValueError", "is outside [0, 1]",
+        "clip it to [0, 1] (d = 1/3 is the original robot)", lambda fx: mg.make("cheetah", design=[1.5] * 6)),
+    api(G, 'gymnasium.make("mocha/Walker-v0", design=[0.5] * 5)', "ValueError", "walker designs have 6 entries",
+        "got shape (5,)", lambda fx: gymnasium.make("mocha/Walker-v0", design=[0.5] * 5)),
+    api(G, 'mocha_torch.gym.make("cheetah", render_mode="human")', "ValueError",
+        "render_mode 'human' is not supported", "use None or 'rgb_array'",
+        lambda fx: mg.make("cheetah", render_mode="human")),
+    api(G, 'mocha_torch.gym.make("cheetah").step(np.zeros(5))', "ValueError",
+        "action must be 6 finite numbers (one per motor, in [-1, 1]); got shape (5,)", "one per motor",
+        lambda fx: mg.make("cheetah").step(np.zeros(5))),
+    api(G, 'mocha_torch.gym.make("cheetah").step(np.full(6, nan))', "ValueError", "with NaN or inf",
+        "action must be 6 finite numbers", lambda fx: mg.make("cheetah").step(np.full(6, np.nan))),
+    api(G, 'mocha_torch.gym.make_vec("cheetah", designs=torch.rand(4, 6), num_envs=3)', "ValueError",
+        "designs must have shape [num_envs, 6] (one design per world); got (4, 6) for num_envs=3",
+        "one design per world", lambda fx: mg.make_vec("cheetah", designs=torch.rand(4, 6), num_envs=3)),
+    api(G, 'mocha_torch.gym.make_vec("cheetah")', "ValueError", "give num_envs", "or designs=",
+        lambda fx: mg.make_vec("cheetah")),
+    api(G, 'mocha_torch.gym.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])', "TypeError",
+        "seed must be one int", "every world draws from one generator",
+        lambda fx: mg.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])),
+    api(G, 'mocha_torch.gym.make("cheetah")', "MissingExtraError", "mocha_torch.gym needs gymnasium (not installed here)",
+        "pip install 'mocha-torch[gym]'", lambda fx: mg.make("cheetah"), without=("gymnasium",)),
     # --- mocha-torch explore ----------------------------------------------------------------
     cli("CLI explore", "explore {tmp}/run -o {tmp}/e.html --no-pictures", "exit 1",
         "config.json is damaged or not what mocha-torch writes there (TypeError: list indices",
@@ -580,7 +636,8 @@ def run_case(case: Case, fx, capsys) -> str:
         assert case.error == "exit 1"
         assert isinstance(info.value.code, str) and info.value.code.startswith("error: "), info.value.code
         return info.value.code
-    expected = {"ValueError": ValueError, "TypeError": TypeError, "CheckpointError": CheckpointError}[case.error]
+    expected = {"ValueError": ValueError, "TypeError": TypeError, "CheckpointError": CheckpointError,
+                "MissingExtraError": MissingExtraError}[case.error]
     with pytest.raises(Exception) as info:
         case.call(fx)
     assert type(info.value) is expected, f"{type(info.value).__name__}: {info.value}"
@@ -590,6 +647,10 @@ def run_case(case: Case, fx, capsys) -> str:
 @pytest.mark.parametrize("case", [pytest.param(c, id=case_id(c), marks=case_marks(c)) for c in CASES])
 def test_bad_input_gets_a_clear_error(case, fx, capsys, monkeypatch):
     monkeypatch.chdir(fx.tmp)  # a case that wrongly got through would write its runs/ here
+    for module in case.without:  # not installed: an import fails, importlib.util.find_spec finds nothing
+        monkeypatch.setitem(sys.modules, module, None)
+    for module in [m for m in sys.modules if case.without and m.startswith(("mocha_torch.export", "mocha_torch.gym."))]:
+        monkeypatch.delitem(sys.modules, module)  # imported afresh, so that they check their extra again
     message = run_case(case, fx, capsys)
     assert case.problem in message, message
     assert case.fix in message, message
@@ -974,6 +1035,7 @@ def markdown_tables() -> str:
         for c in (c for c in CASES if c.boundary == boundary):
             shown = c.files if isinstance(c.call, list) else {}  # an API row's input already says it
             files = "".join(f"<br>TMP/{n} = {_describe(v)}" for n, v in shown.items())
+            files += f"<br>without {', '.join(c.without)} installed" if c.without else ""
             status = ("open: " + c.gap.split(":")[0] if c.gap else "no-GPU machines" if c.gpu_less
                       else "tested, found by fuzzing" if c.fuzzed else "tested")
             out.append(f"| {_cell(c.input)}{files} | {c.error} | {_cell(c.problem)} | {_cell(c.fix)} | {status} |")

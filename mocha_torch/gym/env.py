@@ -1,0 +1,96 @@
+"""One world of one fixed design as a `gymnasium.Env`, with MO-Gymnasium's vector reward."""
+
+from __future__ import annotations
+
+from mocha_torch.extras import require
+
+require("gym", "mocha_torch.gym")
+
+import gymnasium  # noqa: E402
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+from gymnasium import spaces  # noqa: E402
+
+from envs import get_robot  # noqa: E402
+from envs.builder import check_design, design_mjcf  # noqa: E402
+from mocha_torch.env import QVEL_OBS_CLIP, MochaEnv, SimConfig  # noqa: E402
+from mocha_torch.render.trajectory import RecordingEnv  # noqa: E402
+
+RENDER_MODES = ["rgb_array"]
+
+
+def world_spaces(env: MochaEnv) -> tuple[spaces.Box, spaces.Box, spaces.Box]:
+    """One world's observation space (`qpos[1:]` unbounded, `qvel` clipped), action space
+    (`[-1, 1]` per motor) and reward space (one unbounded entry per objective)."""
+    high = np.concatenate([np.full(env.sim.nq - 1, np.inf), np.full(env.sim.nv, QVEL_OBS_CLIP)]).astype(np.float32)
+    return (spaces.Box(-high, high, dtype=np.float32), spaces.Box(-1.0, 1.0, (env.action_dim,), np.float32),
+            spaces.Box(-np.inf, np.inf, (env.n_obj,), np.float32))
+
+
+def env_metadata(env: MochaEnv, render_modes: list[str]) -> dict:
+    """Gymnasium's metadata with the objective names (MO-Gymnasium has no field of its own for them)."""
+    return {"render_modes": render_modes, "render_fps": round(1 / env.sim.control_dt), "robot": env.robot.name,
+            "objectives": list(env.objective_names), "episode_length": env.robot.episode_length}
+
+
+class MochaGymEnv(gymnasium.Env):
+    """One world of `robot` (a built-in name or `path/to/robot.py:NAME`) with one fixed `design` in
+    [0, 1]^design_dim (default: the original robot). Observations and actions are float32 NumPy
+    arrays; `step`'s reward is the vector `[n_obj]` of the robot's objectives (`reward_space`,
+    names in `metadata["objectives"]`). An episode ends terminated (a fall) or truncated at the
+    robot's episode length; the start's joint noise is drawn from Gymnasium's `np_random`.
+    `render_mode="rgb_array"`: `render()` draws the last state, `[height, width, 3]` uint8."""
+
+    metadata = {"render_modes": RENDER_MODES}  # gymnasium.make reads the class's; each env adds its own entries
+
+    def __init__(self, robot: str = "cheetah", design=None, render_mode: str | None = None, device="cpu",
+                 width: int = 640, height: int = 480):
+        robot = get_robot(robot)
+        if render_mode not in (None, *RENDER_MODES):
+            raise ValueError(f"render_mode {render_mode!r} is not supported; use None or 'rgb_array'")
+        self.design = check_design(robot, robot.original_design() if design is None else design)
+        self._env = RecordingEnv(robot, 1, device, sim=SimConfig(check_inputs=False))  # step checks the action
+        self._env.set_designs(torch.as_tensor(self.design[None], dtype=torch.float32))
+        self.observation_space, self.action_space, self.reward_space = world_spaces(self._env)
+        self.metadata = env_metadata(self._env, RENDER_MODES) | {"design": self.design.tolist()}
+        self.render_mode, self.width, self.height = render_mode, width, height
+        self._no_noise = torch.zeros(self._env.reset_noise_shape, device=self._env.device)  # a step's own resets
+        self._state = self._scene = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        noise = torch.as_tensor(self.np_random.random(self._env.reset_noise_shape), dtype=torch.float32,
+                                device=self._env.device)
+        obs = self._env.reset(noise)
+        self._state = self._env.qpos[0].clone(), self._env.qvel[0].clone()
+        return obs[0].cpu().numpy(), {}
+
+    def step(self, action):
+        action = np.asarray(action, dtype=np.float32)
+        if action.shape != self.action_space.shape or not np.all(np.isfinite(action)):
+            raise ValueError(f"action must be {self.action_space.shape[0]} finite numbers (one per motor, in "
+                             f"[-1, 1]); got shape {action.shape}{'' if action.shape != self.action_space.shape else ' with NaN or inf'}")
+        obs, rewards, terminated, truncated, info = self._env.step(
+            torch.as_tensor(action[None], device=self._env.device), self._no_noise)
+        self._state = self._env.reached[0][0], self._env.reached[1][0]
+        done = bool(terminated[0] | truncated[0])
+        obs = info["final_obs"] if done else obs  # the world has already restarted: show the state that ended it
+        return (obs[0].cpu().numpy(), rewards[0].cpu().numpy(), bool(terminated[0]), bool(truncated[0]),
+                {"diverged": bool(info["diverged"][0])})
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        if self._scene is None:
+            from mocha_torch.render.frames import StateRenderer
+
+            self._scene = StateRenderer(design_mjcf(self._env.robot, self.design), self._env.robot.name,
+                                        self.width, self.height)
+        return self._scene.draw(*(t.cpu().double().numpy() for t in self._state))
+
+    def close(self):
+        if self._scene is not None:
+            self._scene.close()
+            self._scene = None
