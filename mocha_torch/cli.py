@@ -1,4 +1,5 @@
-"""The command line: `mocha-torch train | export-design | export | evaluate | pareto | generalist | render | gallery | explore`."""
+"""The command line: `mocha-torch train | pareto | generalist | evaluate | render | gallery | explore | export |
+export-design`."""
 
 from __future__ import annotations
 
@@ -309,6 +310,7 @@ def cmd_evaluate(args) -> None:
 
 
 def _check_rollout_options(args) -> None:
+    """Refuse `--trials`, `--steps` or `--seed` out of range (`evaluate`'s and `export`'s), before any work."""
     for name, low in (("trials", 1), ("steps", 1), ("seed", 0)):
         check_count(f"--{name}", getattr(args, name), low)
 

@@ -77,7 +77,9 @@ def bundle(request):
 
 
 def pair(meta: dict, robot) -> tuple[list[float], list[float]]:
-    return ([meta["tradeoff"][n] for n in robot.objective_names], [meta["design"][f"d_{n}"] for n in robot.design_names])
+    """The bundle's (trade-off, design), as lists in the robot's order."""
+    return ([meta["tradeoff"][n] for n in robot.objective_names],
+            [meta["design"][f"d_{n}"] for n in robot.design_names])
 
 
 def rollout_observations(robot, policy, design, steps: int = 60) -> np.ndarray:
@@ -100,7 +102,8 @@ def test_onnx_actions_equal_the_runs_policy(bundle):
     expected = robot.action_transform(policy(obs)).numpy()
     session = onnxruntime.InferenceSession(str(folder / "policy.onnx"), providers=["CPUExecutionProvider"])
     actions = session.run(None, {"obs": obs})[0]
-    assert actions.shape == expected.shape and session.run(None, {"obs": obs[:1]})[0].shape == (1, meta["action"]["size"])
+    assert actions.shape == expected.shape
+    assert session.run(None, {"obs": obs[:1]})[0].shape == (1, meta["action"]["size"])  # any batch size
     difference = np.abs(actions - expected).max()
     print(f"\n{meta['robot']} {meta['arch']}: ONNX Runtime vs mocha-torch, largest action difference {difference:.2e}")
     assert difference <= 1e-5
@@ -213,6 +216,6 @@ def test_a_policy_onnx_that_differs_from_the_run_is_refused_and_nothing_is_writt
         return onnx_bytes(wrong, obs_dim)
 
     monkeypatch.setattr(bundle_module, "onnx_bytes", wrong_graph)
-    with pytest.raises(RuntimeError, match=r"policy.onnx's actions differ from mocha-torch's by .* nothing was written"):
+    with pytest.raises(RuntimeError, match=r"policy.onnx's actions differ from mocha-torch's .* nothing was written"):
         bundle_module.export_bundle(mt.load_run(tiny_run_dir), [0.2, 0.3, 0.5], DESIGN, tmp_path / "b", 1, 0, 2)
     assert not (tmp_path / "b").exists() or not any((tmp_path / "b").iterdir())

@@ -432,7 +432,7 @@ CASES: list[Case] = [
     api(G, 'mocha_torch.gym.make("cheetah").step(np.zeros(5))', "ValueError",
         "action must be 6 finite numbers (one per motor, in [-1, 1]); got shape (5,)", "one per motor",
         lambda fx: mg.make("cheetah").step(np.zeros(5))),
-    api(G, 'mocha_torch.gym.make("cheetah").step(np.full(6, nan))', "ValueError", "with NaN or inf",
+    api(G, 'mocha_torch.gym.make("cheetah").step(np.full(6, nan))', "ValueError", "got NaN or inf",
         "action must be 6 finite numbers", lambda fx: mg.make("cheetah").step(np.full(6, np.nan))),
     api(G, 'mocha_torch.gym.make_vec("cheetah", designs=torch.rand(4, 6), num_envs=3)', "ValueError",
         "designs must have shape [num_envs, 6] (one design per world); got (4, 6) for num_envs=3",

@@ -15,7 +15,8 @@ from envs import get_robot
 from envs.builder import check_design, design_mjcf
 from mocha_torch.env import QVEL_OBS_CLIP
 from mocha_torch.evaluation import pair_returns
-from mocha_torch.export.policy import ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes, probe_observations
+from mocha_torch.export.policy import (ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes,
+                                       probe_observations)
 from mocha_torch.runner.run import Run
 from mocha_torch.search.design_front import design_columns
 from mocha_torch.system import versions

@@ -68,8 +68,9 @@ class MochaGymEnv(gymnasium.Env):
     def step(self, action):
         action = np.asarray(action, dtype=np.float32)
         if action.shape != self.action_space.shape or not np.all(np.isfinite(action)):
+            got = f"shape {action.shape}" if action.shape != self.action_space.shape else "NaN or inf"
             raise ValueError(f"action must be {self.action_space.shape[0]} finite numbers (one per motor, in "
-                             f"[-1, 1]); got shape {action.shape}{'' if action.shape != self.action_space.shape else ' with NaN or inf'}")
+                             f"[-1, 1]); got {got}")
         obs, rewards, terminated, truncated, info = self._env.step(
             torch.as_tensor(action[None], device=self._env.device), self._no_noise)
         self._state = self._env.reached[0][0], self._env.reached[1][0]
