@@ -8,9 +8,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 MODULES = {".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): path
            for path in sorted([*ROOT.glob("mocha_torch/**/*.py"), *ROOT.glob("envs/**/*.py")])}
-LAYERS = [("envs",), ("sim",), ("checks", "files", "metrics", "plots", "system"), ("networks",), ("algorithm",),
-          ("env",), ("evaluation",), ("runner",), ("search",), ("render",), ("explorer",),
-          ("cli", "__main__", "mocha_torch")]
+LAYERS = [("envs",), ("sim",), ("checks", "extras", "files", "metrics", "plots", "system"), ("networks",),
+          ("algorithm",), ("env",), ("evaluation",), ("runner",), ("search",), ("render",),
+          ("explorer", "export", "gym"), ("cli", "__main__", "mocha_torch")]
 """Lowest first, by package (`mocha_torch.runner.*`: runner; `envs.*`: envs; the package itself:
 mocha_torch): a module imports from its own layer and those before it."""
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}

@@ -1,4 +1,5 @@
-"""The command line: `mocha-torch train | pareto | generalist | evaluate | render | gallery | explore | export-design`.
+"""The command line: `mocha-torch train | pareto | generalist | evaluate | render | gallery | explore | export |
+export-design`.
 
 One module per command family adds its commands' parsers and holds their bodies, `cmd_NAME` for
 command NAME (`main` finds it here, by name). A new family is a module, its parsers and bodies
@@ -10,19 +11,21 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mocha_torch.cli.export import add_export_parsers, cmd_export, cmd_export_design
 from mocha_torch.cli.search import add_search_parsers, cmd_generalist, cmd_pareto, search_config, search_run
 from mocha_torch.cli.train import add_train_parsers, cmd_train, train_config
-from mocha_torch.cli.view import add_view_parsers, cmd_evaluate, cmd_explore, cmd_export_design, cmd_gallery, cmd_render
+from mocha_torch.cli.view import add_view_parsers, cmd_evaluate, cmd_explore, cmd_gallery, cmd_render
 
-PARSERS = (add_train_parsers, add_search_parsers, add_view_parsers)
+PARSERS = (add_train_parsers, add_search_parsers, add_view_parsers, add_export_parsers)
 """In the order `mocha-torch --help` lists their commands."""
 CONFIG_COMMANDS = {"train": "robot", "pareto": "run_dir", "generalist": "run_dir"}
 """Commands whose config options (every field of their config dataclass) tyro parses, and their
 positional argument; their bodies take the options too."""
 VECTOR_OPTIONS = ("--design", "--tradeoff")
 
-__all__ = ["build_parser", "cmd_evaluate", "cmd_explore", "cmd_export_design", "cmd_gallery", "cmd_generalist",
-           "cmd_pareto", "cmd_render", "cmd_train", "main", "search_config", "search_run", "train_config"]
+__all__ = ["build_parser", "cmd_evaluate", "cmd_explore", "cmd_export", "cmd_export_design", "cmd_gallery",
+           "cmd_generalist", "cmd_pareto", "cmd_render", "cmd_train", "main", "search_config", "search_run",
+           "train_config"]
 
 
 def build_parser() -> argparse.ArgumentParser:

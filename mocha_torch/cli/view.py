@@ -1,16 +1,12 @@
-"""The commands that look at a run or a design: `evaluate`, `render`, `gallery`, `explore`,
-`export-design`."""
+"""The commands that look at a run or a design: `evaluate`, `render`, `gallery`, `explore`."""
 
 from __future__ import annotations
 
-import argparse
-import sys
 from pathlib import Path
 
 from mocha_torch.checks import check_count
-from mocha_torch.cli.inputs import (
-    DEVICE_HELP, check_device, check_output_file, device_note, parse_vector, robot_argument, robot_help,
-)
+from mocha_torch.cli.inputs import DEVICE_HELP, check_device, check_output_file, device_note, parse_vector
+from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
 
 
 def add_view_parsers(sub) -> None:
@@ -18,23 +14,14 @@ def add_view_parsers(sub) -> None:
     evaluate.add_argument("run_dir")
     evaluate.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim")
     evaluate.add_argument("--tradeoff", required=True, help="comma-separated trade-off on the simplex")
-    evaluate.add_argument("--trials", type=int, default=16, help="rollouts (default 16)")
-    evaluate.add_argument("--steps", type=int, default=500, help="episode length (default 500)")
-    evaluate.add_argument("--seed", type=int, default=0, help="reset-noise seed (default 0)")
-    evaluate.add_argument("--device", help=DEVICE_HELP)
+    add_rollout_options(evaluate)
 
     video = sub.add_parser("render", help="video (.mp4 or .gif) of a rollout of one design and trade-off",
                            description="Roll out the deterministic policy H(w, d) of a trained run and render it "
                                        "with MuJoCo's offscreen renderer. The rollout can be saved with "
                                        "--save-trajectory (small) and rendered elsewhere with --trajectory.")
     video.add_argument("run_dir", nargs="?", help="the trained run (not with --trajectory)")
-    video.add_argument("--design", help="comma-separated design in [0,1]^design_dim")
-    video.add_argument("--tradeoff", help="comma-separated trade-off on the simplex (with --from-set: instead of "
-                                          "the entry's w~)")
-    video.add_argument("--from-set", metavar="FILE", help="design and w~ of an entry of RUN_DIR/pareto/front.json, "
-                                                          "or a design of RUN_DIR/generalist/generalist.json (then "
-                                                          "give --tradeoff)")
-    video.add_argument("--index", type=int, help="which entry of --from-set (from 0)")
+    add_pair_options(video)
     video.add_argument("--trajectory", metavar="FILE", help="render a rollout saved with --save-trajectory; no run needed")
     video.add_argument("--save-trajectory", metavar="FILE", help="save the rollout (.npz: qpos per step, the MJCF)")
     video.add_argument("--no-video", action="store_true", help="only save the rollout (with --save-trajectory)")
@@ -72,28 +59,18 @@ def add_view_parsers(sub) -> None:
     explore.add_argument("--no-pictures", action="store_true", help="leave out the pictures of the designs "
                                                                     "(rendering needs EGL or OSMesa)")
 
-    export = sub.add_parser("export-design", help="write the MJCF of one design")
-    export.add_argument("robot", type=robot_argument, help=robot_help())
-    export.add_argument("--design", required=True, help="comma-separated design in [0,1]^design_dim (1/3 is the original)")
-    export.add_argument("-o", "--output", default="-", help="output file (default: stdout)")
-
 
 def cmd_evaluate(args) -> None:
-    import numpy as np
-
     from envs import get_robot
-    from mocha_torch.runner.run import RunEvaluator, load_run
+    from mocha_torch.runner.run import load_run, pair_returns
 
     design, tradeoff = parse_vector(args.design, "design"), parse_vector(args.tradeoff, "tradeoff")
-    for name, low in (("trials", 1), ("steps", 1), ("seed", 0)):
-        check_count(f"--{name}", getattr(args, name), low)
+    check_rollout_options(args)
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     print(device_note(run.device), flush=True)
     robot = get_robot(run.config.robot)
-    returns = RunEvaluator(run, 1, args.trials, seed=args.seed, steps=args.steps).returns([tradeoff], [design])[0]
-    mean = returns.mean(0)
-    sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros_like(mean)
+    mean, sem = pair_returns(run, tradeoff, design, args.trials, args.seed, args.steps)
     for name, m, e in zip(robot.objective_names, mean, sem):
         print(f"{name:>8}: {m:10.2f} +- {e:.2f} (standard error over {args.trials} rollouts)")
 
@@ -101,32 +78,14 @@ def cmd_evaluate(args) -> None:
 def _render_rollout(args):
     """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
     from envs import get_robot
-    from mocha_torch.render.design_sets import set_entry
     from mocha_torch.render.trajectory import rollout_trajectory
-    from mocha_torch.runner.run import load_run
 
     if args.run_dir is None:
         raise SystemExit("error: give RUN_DIR (a trained run) or --trajectory FILE (a saved rollout)")
-    if (args.from_set is None) != (args.index is None):
-        raise SystemExit("error: --from-set FILE and --index I go together")
-    if args.from_set and args.design:
-        raise SystemExit("error: --from-set gives the design; leave out --design")
-    if not args.from_set and (args.design is None or args.tradeoff is None):
-        raise SystemExit("error: give --design and --tradeoff, or --from-set FILE --index I")
     if args.steps is not None:
         check_count("--steps", args.steps)
     check_count("--seed", args.seed, 0)
-    design = parse_vector(args.design, "design") if args.design is not None else None
-    tradeoff = parse_vector(args.tradeoff, "tradeoff") if args.tradeoff is not None else None
-    check_device(args.device)
-    run = load_run(args.run_dir, device=args.device)
-    print(device_note(run.device), flush=True)
-    if args.from_set:
-        design, w_tilde = set_entry(args.from_set, args.index, get_robot(run.config.robot))
-        tradeoff = w_tilde if tradeoff is None else tradeoff
-        if tradeoff is None:
-            raise SystemExit(f"error: the entries of {args.from_set} are designs without a trade-off; "
-                             f"give one with --tradeoff")
+    run, tradeoff, design = run_and_pair(args)
     traj = rollout_trajectory(run, tradeoff, design, args.steps, args.seed)
     returns = ", ".join(f"{n} {r:.1f}" for n, r in zip(get_robot(traj.robot).objective_names, traj.returns))
     print(f"rolled out {len(traj.rewards)} steps of {traj.robot}: return {returns}")
@@ -212,19 +171,4 @@ def cmd_explore(args) -> None:
     check_output_file(output, "-o")
     output.write_text(page)
     print(f"wrote {output} ({len(page) / 1e6:.1f} MB, {time.perf_counter() - start:.1f} s); open it in a browser")
-
-
-def cmd_export_design(args: argparse.Namespace) -> None:
-    import mocha_torch as mt
-
-    xml = mt.design_mjcf(args.robot, parse_vector(args.design, "design"))
-    if args.output == "-":
-        sys.stdout.write(xml)
-    else:
-        try:
-            Path(args.output).write_text(xml)
-        except OSError as e:
-            raise SystemExit(f"error: cannot write -o {args.output} ({e.strerror or e}); "
-                             f"check that its folder exists and is writable") from None
-        print(f"wrote {args.output}")
 

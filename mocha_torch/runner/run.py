@@ -1,5 +1,5 @@
 """A trained run: load it, get the policy of a (trade-off, design) and act (notebooks), or evaluate
-its policy on many pairs at once (`RunEvaluator`: `evaluate` and the searches)."""
+its policy on many pairs at once (`RunEvaluator`: the searches; `pair_returns`: `evaluate` and `export`)."""
 
 from __future__ import annotations
 
@@ -113,3 +113,11 @@ class RunEvaluator:
 
     def __call__(self, tradeoffs, designs) -> np.ndarray:
         return self.returns(tradeoffs, designs).mean(axis=1)
+
+
+def pair_returns(run: Run, tradeoff, design, trials: int, seed: int, steps: int | None = None):
+    """`evaluate`'s numbers: the mean return `[n_obj]` of one (trade-off, design) over `trials`
+    rollouts, and its standard error (zero for one rollout)."""
+    returns = RunEvaluator(run, 1, trials, seed=seed, steps=steps).returns([tradeoff], [design])[0]
+    sem = returns.std(0, ddof=1) / np.sqrt(len(returns)) if len(returns) > 1 else np.zeros(returns.shape[1])
+    return returns.mean(0), sem
