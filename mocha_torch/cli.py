@@ -165,12 +165,12 @@ def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) ->
     import torch
 
     from mocha_torch.runner.checkpoint import load_checkpoint
-    from mocha_torch.runner.config import build_config, flatten
+    from mocha_torch.runner.config import saved_config
     from mocha_torch.runner.options import given_fields
     from mocha_torch.runner.trainer import CHECKPOINT
 
     config = load_checkpoint(run / CHECKPOINT)["config"]
-    saved = build_config(flatten(config))
+    saved = saved_config(config)
     given = given_fields(parse_train_options(saved, options, prog=f"mocha-torch train {args.robot} --resume"), saved)
     changed = [f"--{name.replace('_', '-')} {value} (the run has {was})"
                for name, (value, was) in given.items() if name not in RESUME_OPTIONS]

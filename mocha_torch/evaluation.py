@@ -14,7 +14,7 @@ import torch
 
 from envs import get_robot
 from envs.parametric import ORIGINAL_DESIGN_VALUE
-from mocha_torch.algorithm.normalization import RunningMeanStd
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.algorithm.sampling import (
     check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs,
 )

@@ -5,18 +5,25 @@ import pytest
 import torch
 
 from mocha_torch.algorithm import (
-    RunningMeanStd,
     check_designs,
     check_tradeoffs,
     context_grid,
-    merge_stats,
-    normalize_per_design,
+    normalize_groups,
     sample_designs,
     sample_tradeoffs,
     scalarize,
-    vector_gae,
     world_contexts,
 )
+from mocha_torch.algorithm import vector_gae as trajectory_gae
+from mocha_torch.networks.normalizer import RunningMeanStd, merge_stats
+from references import brax_compute_gae, gae_scan
+
+
+def vector_gae(rewards, values, next_values, terminated, truncated, gamma, lam, estimator="gae"):
+    """``vector_gae`` on time-major ``[T, N, ...]`` tensors, each world one trajectory."""
+    adv, ret = trajectory_gae(*(x.transpose(0, 1) for x in (rewards, values, next_values, terminated, truncated)),
+                              gamma, lam, estimator)
+    return adv.transpose(0, 1), ret.transpose(0, 1)
 
 
 def _gen(seed: int) -> torch.Generator:
@@ -199,54 +206,43 @@ def test_vector_gae_single_world_and_bootstrap_rules():
 # --- advantage normalisation -------------------------------------------------------------
 
 
-def test_normalize_per_design_hand_computed():
-    adv = torch.tensor([[[1.0], [3.0], [0.0], [4.0]],
-                        [[1.0], [3.0], [2.0], [2.0]]])  # [T=2, N=4, 1], M = 2 groups of 2
-    # group 0: {1, 3, 1, 3} mean 2 std 1; group 1: {0, 4, 2, 2} mean 2 std sqrt(2)
+def test_normalize_groups_hand_computed():
+    adv = torch.tensor([[[1.0], [3.0]], [[1.0], [3.0]], [[0.0], [4.0]], [[2.0], [2.0]]])  # [G=4, S=2, 1]
+    # contexts 0, 1 are design 0: {1, 3, 1, 3} mean 2 std 1; contexts 2, 3 design 1: {0, 4, 2, 2} mean 2 std sqrt(2)
     s = 2**0.5
-    expected = torch.tensor([[[-1.0], [1.0], [-2 / s], [2 / s]],
-                             [[-1.0], [1.0], [0.0], [0.0]]])
-    torch.testing.assert_close(normalize_per_design(adv, 2), expected)
+    expected = torch.tensor([[[-1.0], [1.0]], [[-1.0], [1.0]], [[-2 / s], [2 / s]], [[0.0], [0.0]]])
+    groups = torch.tensor([0, 0, 1, 1])
+    torch.testing.assert_close(normalize_groups(adv, groups, 2, torch.ones(4, 2, dtype=torch.bool)), expected)
 
 
-def _group_stats(out, valid, M):
-    T, N, n_obj = out.shape
-    for m in range(M):
-        rows = out[:, m * N // M:(m + 1) * N // M][valid[:, m * N // M:(m + 1) * N // M]]
-        torch.testing.assert_close(rows.mean(0), torch.zeros(n_obj, dtype=out.dtype),
-                                   atol=1e-10, rtol=0)
-        torch.testing.assert_close(rows.var(0, unbiased=False), torch.ones(n_obj, dtype=out.dtype),
+def _group_stats(out, valid, groups):
+    for m in groups.unique():
+        rows = out[groups == m][valid[groups == m]]
+        torch.testing.assert_close(rows.mean(0), torch.zeros(out.shape[-1], dtype=out.dtype), atol=1e-10, rtol=0)
+        torch.testing.assert_close(rows.var(0, unbiased=False), torch.ones(out.shape[-1], dtype=out.dtype),
                                    atol=1e-6, rtol=0)
 
 
-def test_normalize_per_design_groups():
-    T, M, KC, n_obj = 5, 3, 4, 2
-    adv = torch.randn(T, M * KC, n_obj, generator=_gen(0), dtype=torch.float64) * 3 + 7
-    out = normalize_per_design(adv, M)
-    _group_stats(out, torch.ones(T, M * KC, dtype=torch.bool), M)
-    changed = adv.clone()
-    changed[:, KC:2 * KC] = changed[:, KC:2 * KC] * 100 - 50  # group 1 only
-    out2 = normalize_per_design(changed, M)
-    assert torch.equal(out2[:, :KC], out[:, :KC])
-    assert torch.equal(out2[:, 2 * KC:], out[:, 2 * KC:])
-    with pytest.raises(ValueError, match="equal design groups"):
-        normalize_per_design(adv, 5)
-
-
-def test_normalize_per_design_mask():
-    T, M, KC, n_obj = 6, 2, 5, 3
-    adv = torch.randn(T, M * KC, n_obj, generator=_gen(1), dtype=torch.float64)
-    valid = torch.rand(T, M * KC, generator=_gen(2)) < 0.6
+def test_normalize_groups_of_any_contexts_with_a_mask():
+    """Groups of contexts in any order (a minibatch of some contexts), invalid entries left out."""
+    G, S, n_obj = 7, 5, 3
+    adv = torch.randn(G, S, n_obj, generator=_gen(1), dtype=torch.float64) * 3 + 7
+    valid = torch.rand(G, S, generator=_gen(2)) < 0.6
     adv[~valid] = float("nan")  # invalid entries may hold anything
-    out = normalize_per_design(adv, M, mask=valid)
+    groups = torch.tensor([2, 0, 2, 1, 0, 2, 1])
+    out = normalize_groups(adv, groups, 4, valid)  # group 3 has no context: no effect
     assert torch.equal(out[~valid], torch.zeros_like(out[~valid]))
-    _group_stats(out, valid, M)
+    _group_stats(out, valid, groups)
+    changed = adv.clone()
+    changed[groups == 1] = changed[groups == 1] * 100 - 50  # group 1 only
+    out2 = normalize_groups(changed, groups, 4, valid)
+    assert torch.equal(out2[groups != 1], out[groups != 1])
 
 
 def test_scalarize():
-    adv = torch.tensor([[[1.0, 2.0], [3.0, 4.0]]])  # [T=1, N=2, 2]
+    adv = torch.tensor([[[1.0, 2.0]], [[3.0, 4.0]]])  # [G=2, S=1, 2]
     w = torch.tensor([[0.25, 0.75], [1.0, 0.0]])
-    torch.testing.assert_close(scalarize(adv, w), torch.tensor([[1.75, 3.0]]))
+    torch.testing.assert_close(scalarize(adv, w), torch.tensor([[1.75], [3.0]]))
 
 
 # --- running observation statistics ------------------------------------------------------
@@ -299,32 +295,52 @@ def test_running_mean_std_mask_and_non_finite():
 
 
 def test_running_mean_std_normalize_and_state_dict():
-    rms = RunningMeanStd(2, clip=10.0)
+    """Brax's ``running_statistics``: ``(x - mean) / std`` with the std floored at 1e-6 and no clip by
+    default; ``clip`` bounds the result."""
+    rms = RunningMeanStd(2)
     rms.update(torch.tensor([[0.0, 10.0], [2.0, 10.0]], dtype=torch.float64))
-    # mean (1, 10), var (1, 0): feature 1 is scaled by 1/sqrt(1e-8) and clipped
-    out = rms.normalize(torch.tensor([[3.0, 10.0], [1.0, 11.0]]))
+    # mean (1, 10), var (4 / 4 = 1, 0): feature 1's std is floored at 1e-6
+    x = torch.tensor([[3.0, 10.0], [1.0, 10.5]])
+    out = rms.normalize(x)
     assert out.dtype == torch.float32
-    torch.testing.assert_close(out, torch.tensor([[2.0, 0.0], [0.0, 10.0]]))
+    torch.testing.assert_close(out, torch.tensor([[2.0, 0.0], [0.0, 0.5e6]]))
+    rms.clip = 10.0
+    torch.testing.assert_close(rms.normalize(x), torch.tensor([[2.0, 0.0], [0.0, 10.0]]))
     restored = RunningMeanStd(2)
     restored.load_state_dict(rms.state_dict())
     assert set(rms.state_dict()) == {"mean", "var", "count"}
     assert torch.equal(restored.var, rms.var) and restored.count == 2
 
 
-def test_gae_windows_are_separate_trajectories() -> None:
-    """``window``: GAE over a rollout of two unrolls equals GAE over each unroll alone, the
-    first's last step bootstrapping from its next value (Brax PPO's batch of unrolls)."""
-    g = torch.Generator().manual_seed(0)
-    T, N, n_obj = 8, 3, 2
-    rewards, values, next_values = (torch.randn(T, N, n_obj, generator=g) for _ in range(3))
-    terminated = torch.rand(T, N, generator=g) < 0.15
-    truncated = torch.zeros(T, N, dtype=torch.bool)
-    adv, ret = vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8, window=4)
-    for w in (slice(0, 4), slice(4, 8)):
-        a, r = vector_gae(rewards[w], values[w], next_values[w], terminated[w], truncated[w], 0.9, 0.8)
-        torch.testing.assert_close(adv[w], a)
-        torch.testing.assert_close(ret[w], r)
-    whole, _ = vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8)
-    assert not torch.allclose(whole[:4], adv[:4])  # the cut changed the first window's traces
-    with pytest.raises(ValueError, match="window=3 must divide"):
-        vector_gae(rewards, values, next_values, terminated, truncated, 0.9, 0.8, window=3)
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
+def test_vector_gae_is_brax_compute_gae_and_the_gae_scan(dtype):
+    """The closed-form trace sum against the scans it replaces, on random trajectories with
+    terminations and truncations anywhere: ``"brax"`` against Brax's ``compute_gae`` (fed, as Brax
+    is, the next step's value and the last step's bootstrap), ``"gae"`` against the plain scan, to
+    float round-off."""
+    B, L, n_obj = 6, 9, 2
+    g = _gen(3)
+    rewards, values = (torch.randn(B, L, n_obj, generator=g, dtype=dtype) for _ in range(2))
+    bootstrap = torch.randn(B, n_obj, generator=g, dtype=dtype)
+    terminated = torch.rand(B, L, generator=g) < 0.15
+    truncated = (torch.rand(B, L, generator=g) < 0.15) & ~terminated
+    # The true next state's value: the next step's where the episode goes on, anything else at an end.
+    next_values = torch.cat([values[:, 1:], bootstrap[:, None]], 1)
+    ends = terminated | truncated
+    next_values[ends] = torch.randn(int(ends.sum()), n_obj, generator=g, dtype=dtype)
+    tol = dict(atol=1e-5, rtol=1e-5) if dtype == torch.float32 else dict(atol=1e-12, rtol=1e-12)
+    adv, targets = trajectory_gae(rewards, values, next_values, terminated, truncated, 0.98, 0.95, "brax")
+    gae, gae_targets = trajectory_gae(rewards, values, next_values, terminated, truncated, 0.98, 0.95, "gae")
+    for b in range(B):
+        for o in range(n_obj):
+            vs, expected = brax_compute_gae(truncated[b].to(dtype), terminated[b].to(dtype), rewards[b, :, o],
+                                            values[b, :, o], bootstrap[b, o], 0.95, 0.98)
+            torch.testing.assert_close(adv[b, :, o], expected, **tol)
+            torch.testing.assert_close(targets[b, :, o], vs, **tol)
+            scan = gae_scan(rewards[b, :, o], values[b, :, o], next_values[b, :, o], terminated[b], truncated[b],
+                            0.98, 0.95)
+            torch.testing.assert_close(gae[b, :, o], scan, **tol)
+            torch.testing.assert_close(gae_targets[b, :, o], scan + values[b, :, o], **tol)
+    assert (adv - gae).abs().max() > 1e-2  # the two estimators differ
+    with pytest.raises(ValueError, match="unknown advantage estimator"):
+        trajectory_gae(rewards, values, next_values, terminated, truncated, 0.98, 0.95, "td")

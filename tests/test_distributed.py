@@ -96,7 +96,7 @@ pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
 OBS, ACT, N_OBJ, DESIGN = 5, 3, 2, 4
 M, K, C, T = 4, 3, 2, 6
 G, N = M * K, M * K * C
-SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16), mlp_hidden_layers=2)
+SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16), mlp_widths=(), mlp_hidden_layers=2)
 # The entropy term is Brax's estimate at a fresh sample, which one process and two ranks draw
 # differently; without it the loss is a deterministic function of the data.
 NO_ENTROPY = PPOConfig(entropy_coef=0.0, minibatches=1, epochs=2, learning_rate=1e-3, minibatch_mode="contexts")
@@ -205,6 +205,7 @@ def toy_config(**overrides):
         "robot": "walker", "device": "cpu", "designs": 4, "tradeoffs": 4, "trials": 8, "unroll": 20,
         "epoch_iterations": 3, "steps": 2560 * 30, "eval_every": 0, "progress": False, "checkpoint_every": 10,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (32, 32),
+        "network.mlp_widths": (),
         "ppo.gamma": 0.9, "ppo.learning_rate": 3e-3, "ppo.entropy_coef": 0.001, "ppo.minibatches": 4,
     }
     return build_config({**base, **overrides})

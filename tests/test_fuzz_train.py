@@ -84,7 +84,7 @@ def cheap(cfg) -> bool:
     network = cfg.network
     return (cfg.num_worlds * cfg.rollout_steps * cfg.iterations <= 4 * TINY_STEPS and cfg.ppo.epochs <= 8
             and max(*network.encoder_hidden, *network.base_hidden, network.embedding_dim) <= 64
-            and network.mlp_hidden_layers <= 4 and cfg.cpu_threads <= 2 and not (cfg.speed.update_compile or cfg.speed.collect_compile)
+            and network.mlp_hidden_layers <= 4 and max(network.mlp_widths, default=0) <= 64 and cfg.cpu_threads <= 2 and not (cfg.speed.update_compile or cfg.speed.collect_compile)
             and not any(every and every <= cfg.iterations for every in (cfg.eval_every, cfg.mocha_eval_every)))
 
 

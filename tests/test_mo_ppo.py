@@ -15,19 +15,21 @@ from mocha_torch.algorithm import (
     RolloutStorage,
     context_grid,
     from_contexts,
-    normalize_advantages,
+    normalize_groups,
     ppo_loss,
     sample_designs,
     sample_tradeoffs,
     to_contexts,
 )
 from mocha_torch.networks import ARCHITECTURES, NetworkSizes, build_actor_critic
+from references import brax_compute_gae, gae_scan
 from toy_env import fake_rollout
 
 OBS, ACT, N_OBJ, DESIGN = 5, 3, 2, 4
 M, K, C, T = 2, 4, 2, 6
 G, N = M * K, M * K * C
-SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16, 8), mlp_hidden_layers=3)
+SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16, 8), mlp_widths=(),
+                     mlp_hidden_layers=3)
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
@@ -64,7 +66,7 @@ def invalidate(storage: RolloutStorage, fill: str) -> RolloutStorage:
     out.valid[4, 7] = False
     bad = ~out.valid
     g = torch.Generator().manual_seed(99)
-    for name in ("obs", "u", "log_prob", "values", "rewards", "next_values"):
+    for name in ("obs", "raw_obs", "final_obs", "u", "log_prob", "values", "rewards", "next_values"):
         x = getattr(out, name)
         if fill == "nan":
             garbage = torch.full_like(x, {"rewards": 1e30, "log_prob": math.inf}.get(name, math.nan))
@@ -126,8 +128,9 @@ def update_seen(algo: MOPPO, contexts: torch.Tensor) -> tuple[list, list]:
     """One update on a rollout whose samples are tagged with their world and step (obs[..., 0]
     and obs[..., 1]); returns the contexts and observations each minibatch's actor saw."""
     storage = rollout(algo, contexts, seed=1)
-    storage.obs[..., 0] = torch.arange(N, dtype=torch.float32)
-    storage.obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
+    for obs in (storage.obs, storage.raw_obs):  # the update reads one of them (PPOConfig.recompute)
+        obs[..., 0] = torch.arange(N, dtype=torch.float32)
+        obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
     seen_contexts, seen_obs = [], []
     make_params, dist_params = algo.actor.make_params, algo.actor.dist_params
     algo.actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
@@ -157,7 +160,7 @@ def test_minibatches_hold_whole_contexts_each_once_per_epoch(arch: str) -> None:
             pairs = sorted(zip(samples[:, 0].long().tolist(), samples[:, 1].long().tolist()))
             assert pairs == sorted((n, t) for n in range(g * C, (g + 1) * C) for t in range(T))
 
-    rows = algo.minibatch_indices(T * C)
+    rows = algo.layout.indices(T * C, T)
     assert rows.shape == (cfg.minibatches, per_mb)
     assert torch.equal(rows.flatten().sort().values, torch.arange(G))
 
@@ -219,15 +222,17 @@ def test_weights_generated_once_per_rollout_and_once_per_minibatch(arch: str) ->
 # --- advantage normalisation -------------------------------------------------------------
 
 
-def test_normalize_advantages_per_design_vs_batch() -> None:
+def test_normalize_groups_per_design_vs_batch() -> None:
     g = torch.Generator().manual_seed(0)
-    offsets = torch.tensor([[0.0, 5.0], [3.0, -2.0]]).repeat_interleave(K * C, dim=0)  # [N, n_obj]
-    adv = torch.randn(T, N, N_OBJ, generator=g) * 2 + offsets
-    valid = torch.rand(T, N, generator=g) > 0.2
+    S = T * C
+    offsets = torch.tensor([[0.0, 5.0], [3.0, -2.0]]).repeat_interleave(K, dim=0)  # [G, n_obj], per design
+    adv = torch.randn(G, S, N_OBJ, generator=g) * 2 + offsets[:, None]
+    valid = torch.rand(G, S, generator=g) > 0.2
     adv[~valid] = math.nan
+    groups = torch.arange(G) // K
 
-    per_design = normalize_advantages(adv, valid, M, "per_design")
-    batch = normalize_advantages(adv, valid, M, "batch")
+    per_design = normalize_groups(adv, groups, M, valid)
+    batch = normalize_groups(adv, torch.zeros_like(groups), 1, valid)
     assert torch.isfinite(per_design).all() and (per_design[~valid] == 0).all()
 
     def moments(x: torch.Tensor, keep: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -235,29 +240,115 @@ def test_normalize_advantages_per_design_vs_batch() -> None:
         return vals.mean(0), vals.std(0, unbiased=False)
 
     for m in range(M):
-        group = slice(m * K * C, (m + 1) * K * C)
-        mean, std = moments(per_design[:, group], valid[:, group])
+        rows = slice(m * K, (m + 1) * K)
+        mean, std = moments(per_design[rows], valid[rows])
         torch.testing.assert_close(mean, torch.zeros(N_OBJ), atol=1e-6, rtol=0)
         torch.testing.assert_close(std, torch.ones(N_OBJ), atol=1e-5, rtol=0)
-        group_mean, _ = moments(batch[:, group], valid[:, group])
+        group_mean, _ = moments(batch[rows], valid[rows])
         assert group_mean.abs().min() > 0.3  # batch normalisation keeps the design offsets
     mean, std = moments(batch, valid)
     torch.testing.assert_close(mean, torch.zeros(N_OBJ), atol=1e-6, rtol=0)
     torch.testing.assert_close(std, torch.ones(N_OBJ), atol=1e-5, rtol=0)
-    with pytest.raises(ValueError, match="advantage_norm"):
-        normalize_advantages(adv, valid, M, "global")
+
+
+def authors_minibatch_targets(mb, values, next_values, L, gamma, lam):
+    """MOCHA's loss on one minibatch, by hand: Brax's GAE per trajectory and objective (Brax's
+    ``values_t_plus_1`` is the next row's value, its bootstrap the last row's next value), then
+    ``(A - mean) / (std + 1e-8)`` per design and objective over the minibatch's rows, then ``w . A``.
+    Returns ``(scalar advantages [G, S], value targets [G, S, n_obj])``."""
+    G_mb, S, n_obj = values.shape
+    adv, vs = torch.zeros(G_mb, S, n_obj), torch.zeros(G_mb, S, n_obj)
+    for g in range(G_mb):
+        for j in range(S // L):
+            rows = slice(j * L, (j + 1) * L)
+            for o in range(n_obj):
+                vs[g, rows, o], adv[g, rows, o] = brax_compute_gae(
+                    mb.truncated[g, rows].float(), mb.terminated[g, rows].float(), mb.rewards[g, rows, o],
+                    values[g, rows, o], next_values[g, (j + 1) * L - 1, o], lam, gamma)
+    scalar = torch.zeros(G_mb, S)
+    for m in mb.groups.unique().tolist():
+        of_design = mb.groups == m
+        mean, std = adv[of_design].mean((0, 1)), adv[of_design].std((0, 1), unbiased=False)
+        for g in of_design.nonzero().flatten().tolist():
+            scalar[g] = ((adv[g] - mean) / (std + 1e-8) * mb.contexts[g, :n_obj]).sum(-1)
+    return scalar, vs
 
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
-def test_prepared_advantages_are_per_design_normalised_then_scalarised(arch: str) -> None:
+def test_advantages_are_brax_gae_recomputed_in_every_minibatch(arch: str, monkeypatch) -> None:
+    """MOCHA's update: every minibatch's advantages and value targets are Brax's ``compute_gae``
+    of that minibatch's trajectories (terminations and truncations among them) with the critic
+    as it stands before that minibatch's step and the normaliser updated after the rollout, then
+    normalised per design over the minibatch and scalarised."""
+    import mocha_torch.algorithm.mo_ppo as mo_ppo
+    from mocha_torch.networks.normalizer import RunningMeanStd
+
+    L = 3  # T = 6: two unrolls per world
+    cfg = ppo_cfg(minibatch_mode="stratified", minibatches=2, learning_rate=1e-2, epochs=1)
+    torch.manual_seed(0)
+    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
+    normalizer = RunningMeanStd(OBS)
+    algo = MOPPO(actor, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L, normalizer=normalizer)
+    contexts = make_contexts()
+    storage = rollout(algo, contexts, seed=1)
+    g = torch.Generator().manual_seed(5)
+    storage.terminated |= torch.rand(T, N, generator=g) < 0.1  # ends anywhere in a trajectory
+    storage.truncated |= (torch.rand(T, N, generator=g) < 0.1) & ~storage.terminated
+    assert storage.terminated.any() and storage.truncated.any()
+    normalizer.update(storage.raw_obs)
+    initial_critic = copy.deepcopy(critic)
+    selected, checks = [], []
+    select, loss = algo.layout.select, mo_ppo.ppo_loss
+
+    def recorded_select(batch, idx, out=None):
+        selected.append(select(batch, idx, out))
+        return selected[-1]
+
+    def checked_loss(**terms):
+        mb = selected[-1]
+        with torch.no_grad():
+            references = []
+            for net in (critic, initial_critic):  # the critic now, and as it was before any step
+                params = net.make_params(mb.contexts)
+                references.append(authors_minibatch_targets(
+                    mb, net.values(params, normalizer.normalize(mb.obs)),
+                    net.values(params, normalizer.normalize(mb.next_obs)), L, cfg.gamma, cfg.gae_lambda))
+        checks.append((terms["advantages"].detach(), terms["returns"].detach(), references))
+        return loss(**terms)
+
+    monkeypatch.setattr(algo.layout, "select", recorded_select)
+    monkeypatch.setattr(mo_ppo, "ppo_loss", checked_loss)
+    algo.update(storage, contexts)
+    assert len(checks) == cfg.minibatches
+    for step, (advantages, returns, ((adv_now, vs_now), (adv_initial, vs_initial))) in enumerate(checks):
+        torch.testing.assert_close(advantages, adv_now, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(returns, vs_now, atol=1e-5, rtol=1e-5)
+        if step > 0:  # after a step, the values are the updated critic's, not the rollout's
+            assert (returns - vs_initial).abs().max() > 1e-3
+
+
+@pytest.mark.parametrize("arch", ARCHITECTURES)
+def test_update_mode_advantages_are_gae_of_the_rollout_values(arch: str) -> None:
+    """``recompute="update"``, ``advantage="gae"``: GAE once per update from the values the
+    rollout's critic gave, over each unroll of every world, normalised per design over the whole
+    rollout (invalid transitions left out), then scalarised; ``advantage_norm="batch"`` differs."""
+    L = 3
     contexts = make_contexts()
     storage = invalidate(rollout(make_algo(arch), contexts, seed=1), "nan")
-    raw, _ = storage.compute_gae(0.98, 0.95)  # [T, N, n_obj]
+    cfg = ppo_cfg(recompute="update", advantage="gae")
+    algo = MOPPO(*build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL), cfg, M, K, C, "cpu", trajectory_length=L)
     valid = storage.valid
-
-    # By hand: statistics over each design group's valid samples, then w . A per world,
-    # then each context's samples in (t, c) order.
-    expected = torch.zeros(G, T * C)
+    raw = torch.zeros(T, N, N_OBJ)
+    for n in range(N):
+        for u in range(T // L):
+            rows = slice(u * L, (u + 1) * L)
+            keep = valid[rows, n]
+            for o in range(N_OBJ):
+                raw[rows, n, o] = gae_scan(*(torch.where(keep, x[rows, n, o], 0.0) for x in
+                                             (storage.rewards, storage.values, storage.next_values)),
+                                           storage.terminated[rows, n] & keep, storage.truncated[rows, n] | ~keep,
+                                           cfg.gamma, cfg.gae_lambda)
+    expected = torch.zeros(G, C * T)  # each context's samples in (c, t) order
     for m in range(M):
         worlds = range(m * K * C, (m + 1) * K * C)
         vals = torch.stack([raw[t, n] for t in range(T) for n in worlds if valid[t, n]])
@@ -266,12 +357,10 @@ def test_prepared_advantages_are_per_design_normalised_then_scalarised(arch: str
             g, c = divmod(n, C)
             for t in range(T):
                 if valid[t, n]:
-                    expected[g, t * C + c] = ((raw[t, n] - mean) / (std + 1e-8) * contexts[g, :N_OBJ]).sum()
-
-    per_design = make_algo(arch, ppo_cfg(advantage_norm="per_design")).prepare(storage, contexts)
-    torch.testing.assert_close(per_design.advantages, expected)
-    batch = make_algo(arch, ppo_cfg(advantage_norm="batch")).prepare(storage, contexts)
-    assert (batch.advantages - expected).abs().max() > 1e-2
+                    expected[g, c * T + t] = ((raw[t, n] - mean) / (std + 1e-8) * contexts[g, :N_OBJ]).sum()
+    torch.testing.assert_close(algo.prepare(storage, contexts).advantages, expected)
+    algo.cfg = ppo_cfg(recompute="update", advantage="gae", advantage_norm="batch")
+    assert (algo.prepare(storage, contexts).advantages - expected).abs().max() > 1e-2
 
 
 # --- masking -----------------------------------------------------------------------------
@@ -301,7 +390,7 @@ def test_invalid_transitions_have_no_effect(arch: str) -> None:
 
 @pytest.mark.parametrize("arch", ARCHITECTURES)
 def test_update_decreases_loss_on_its_batch(arch: str) -> None:
-    algo = make_algo(arch)
+    algo = make_algo(arch, ppo_cfg(recompute="update"))  # fixed targets: the loss before and after compare
     contexts = make_contexts()
     storage = rollout(algo, contexts, seed=1)
     batch = algo.prepare(storage, contexts)
@@ -310,7 +399,7 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
     def full_loss():
         algo.generator.manual_seed(7)  # the same entropy sample both times
         with torch.no_grad():
-            return algo.minibatch_loss(algo.select(batch, everything), algo.entropy_noise(batch.u.shape))
+            return algo.minibatch_loss(algo.layout.select(batch, everything), algo.entropy_noise(batch.u.shape))[0]
 
     before = full_loss()
     metrics = algo.update(storage, contexts)
@@ -335,7 +424,8 @@ def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
     storage = rollout(make_algo(arch), contexts, seed=1)  # leaves both generators below untouched
     plain, compiled = make_algo(arch), make_algo(arch, compile_loss=True)
     batch = plain.prepare(storage, contexts)
-    mb = batch.select(torch.arange(G // ppo_cfg().minibatches))  # the update's minibatch shape
+    compiled.prepare(storage, contexts)  # the trajectory length comes from the rollout
+    mb = plain.layout.select(batch, torch.arange(G // ppo_cfg().minibatches))  # the update's minibatch shape
     noise = torch.randn(mb.u.shape, generator=torch.Generator().manual_seed(3))
     graphs_before = counters["stats"]["unique_graphs"]
     metrics = [algo.minibatch_step(mb, noise) for algo in (plain, compiled)]

@@ -21,7 +21,7 @@ from mocha_torch.runner.config import build_config
 OBJECTIVES = list(get_robot("cheetah").objective_names)
 TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "eval_every": 0,
         "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2, "network.encoder_hidden": (16, 16),
-        "network.embedding_dim": 8, "network.base_hidden": (16, 16)}
+        "network.embedding_dim": 8, "network.base_hidden": (16, 16), "network.mlp_widths": ()}
 STEPS_PER_ITERATION = build_config(TINY).steps_per_iteration
 PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "30"]
 GENERALIST_TINY = ["--budget", "8", "--batch", "4", "--n-init", "4", "--tradeoffs", "4", "--front-tradeoffs", "5",

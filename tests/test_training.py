@@ -20,6 +20,7 @@ def toy_config(**overrides):
         "device": "cpu", "designs": 4, "tradeoffs": 4, "trials": 8, "unroll": 20, "epoch_iterations": 3,
         "steps": 2560 * 60, "eval_every": 0, "progress": False, "checkpoint_every": 1000,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (32, 32),
+        "network.mlp_widths": (),
         "ppo.gamma": 0.9, "ppo.learning_rate": 3e-3, "ppo.entropy_coef": 0.001, "ppo.minibatches": 4,
     }
     return build_config({**base, **overrides})

@@ -17,7 +17,7 @@ from toy_env import SMALL_RECIPE
 # 2 designs x 4 trade-offs x 2 trials = 16 worlds, 8 steps each per iteration (128 env steps),
 # networks of a few thousand parameters.
 TINY = {"designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "network.encoder_hidden": (16, 16),
-        "network.embedding_dim": 8, "network.base_hidden": (16, 16), "ppo.minibatches": 2}
+        "network.embedding_dim": 8, "network.base_hidden": (16, 16), "network.mlp_widths": (), "ppo.minibatches": 2}
 TINY_STEPS = 2 * 4 * 2 * 8
 TINY_OPTIONS = ["--preset", "cpu", "--checkpoint-every", "1", "--eval-every", "0", "--progress", "false",
                 *to_options(TINY)]

@@ -84,7 +84,8 @@ def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim:
                  truncate: bool = False):
     """`T` steps of `algo` (an `MOPPO`) in a fake environment: obs follow the actions, rewards
     reward `a[:n_obj]`, a few random terminations and, with `truncate`, every third world
-    truncated half-way; a reset draws a fresh obs. Returns the filled `RolloutStorage`."""
+    truncated half-way; a reset draws a fresh obs. The obs are stored as they are (normalised and
+    raw alike), with the rollout's values. Returns the filled `RolloutStorage`."""
     import torch.nn.functional as F
 
     from mocha_torch.algorithm import RolloutStorage
@@ -100,7 +101,8 @@ def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim:
         rewards = action[:, :n_obj] + 0.1 * torch.randn(N, n_obj, generator=g)
         terminated = torch.rand(N, generator=g) < 0.05
         truncated = (torch.arange(N) % 3 == 0) & (t == T // 2) & truncate
-        storage.add(t, obs=obs, u=u, log_prob=log_prob, values=algo.value(obs), rewards=rewards, next_values=algo.value(next_obs),
-                    terminated=terminated, truncated=truncated, valid=torch.ones(N, dtype=torch.bool))
+        storage.add(t, obs=obs, raw_obs=obs, final_obs=next_obs, u=u, log_prob=log_prob, values=algo.value(obs),
+                    rewards=rewards, next_values=algo.value(next_obs), terminated=terminated, truncated=truncated,
+                    valid=torch.ones(N, dtype=torch.bool))
         obs = torch.where((terminated | truncated).unsqueeze(-1), torch.randn(N, obs_dim, generator=g), next_obs)
     return storage

@@ -1,27 +1,10 @@
-"""MO-PPO: trade-off/design sampling, vector GAE, per-design normalisation, observation stats."""
+"""MO-PPO: trade-off/design sampling, vector GAE, per-design normalisation, the loss and the update."""
 
-from mocha_torch.algorithm.gae import vector_gae
-from mocha_torch.algorithm.mo_ppo import (
-    ADVANTAGE_NORMS,
-    METRICS,
-    MOPPO,
-    PPOBatch,
-    PPOConfig,
-    PPOLoss,
-    explained_variance,
-    from_contexts,
-    masked_mean,
-    normalize_advantages,
-    ppo_loss,
-    to_contexts,
-)
-from mocha_torch.algorithm.normalization import (
-    RunningMeanStd,
-    Stats,
-    merge_stats,
-    normalize_per_design,
-    scalarize,
-)
+from mocha_torch.algorithm.batch import MINIBATCH_MODES, PPOBatch, from_contexts, to_contexts, trajectories
+from mocha_torch.algorithm.gae import ADVANTAGE_ESTIMATORS, vector_gae
+from mocha_torch.algorithm.loss import METRICS, PPOLoss, explained_variance, masked_mean, ppo_loss
+from mocha_torch.algorithm.mo_ppo import ADVANTAGE_NORMS, MOPPO, RECOMPUTES, PPOConfig
+from mocha_torch.algorithm.normalization import normalize_groups, scalarize
 from mocha_torch.algorithm.sampling import (
     SIMPLEX_ATOL,
     check_designs,
@@ -34,30 +17,30 @@ from mocha_torch.algorithm.sampling import (
 from mocha_torch.algorithm.storage import RolloutStorage
 
 __all__ = [
-    "SIMPLEX_ATOL",
-    "RunningMeanStd",
-    "Stats",
-    "check_designs",
-    "check_tradeoffs",
-    "context_grid",
-    "merge_stats",
-    "normalize_per_design",
-    "sample_designs",
-    "sample_tradeoffs",
-    "scalarize",
-    "vector_gae",
-    "world_contexts",
+    "ADVANTAGE_ESTIMATORS",
     "ADVANTAGE_NORMS",
     "METRICS",
+    "MINIBATCH_MODES",
     "MOPPO",
     "PPOBatch",
     "PPOConfig",
     "PPOLoss",
+    "RECOMPUTES",
     "RolloutStorage",
+    "SIMPLEX_ATOL",
+    "check_designs",
+    "check_tradeoffs",
+    "context_grid",
     "explained_variance",
     "from_contexts",
     "masked_mean",
-    "normalize_advantages",
+    "normalize_groups",
     "ppo_loss",
+    "sample_designs",
+    "sample_tradeoffs",
+    "scalarize",
     "to_contexts",
+    "trajectories",
+    "vector_gae",
+    "world_contexts",
 ]

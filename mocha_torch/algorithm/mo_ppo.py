@@ -1,33 +1,36 @@
-"""Multi-objective PPO over a grid of contexts ``[w, d]``: acting, the loss and the update.
+"""Multi-objective PPO over a grid of contexts ``[w, d]``: acting and the update.
 
 Worlds are laid out ``[M designs, K trade-offs, C trials]`` (docs/architecture.md). Actor and
-critic parameters are generated once per context per rollout (``make_params``), and again,
-with gradients, once per minibatch in the update (``PPOConfig.minibatch_mode``).
+critic parameters are generated once per context per rollout (``begin_rollout``), and again,
+with gradients, once per minibatch in the update.
 """
 
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass
-from typing import Any, Callable, Literal, NamedTuple, Sequence, get_args
+from typing import Any, Callable, Literal, Sequence, get_args
 
 import torch
 from torch import Tensor
 
-from mocha_torch.algorithm.normalization import normalize_per_design, scalarize
-from mocha_torch.algorithm.sampling import world_contexts
+from mocha_torch.algorithm.batch import MinibatchLayout, MinibatchMode, PPOBatch, from_contexts, to_contexts, trajectories
+from mocha_torch.algorithm.captured_step import GraphedStep, step_a_copy
+from mocha_torch.algorithm.gae import AdvantageEstimator, vector_gae
+from mocha_torch.algorithm.loss import METRICS, PPOLoss, explained_variance, ppo_loss
+from mocha_torch.algorithm.normalization import normalize_groups, scalarize
 from mocha_torch.algorithm.storage import RolloutStorage
 from mocha_torch.checks import check_choices
 from mocha_torch.networks import Actor, Critic, distributions
+from mocha_torch.networks.normalizer import RunningMeanStd
 
 AdvantageNorm = Literal["per_design", "batch"]
 ADVANTAGE_NORMS = get_args(AdvantageNorm)
 """``"per_design"``: MOCHA's normalisation within each design group; ``"batch"``: the ablation."""
 
-MinibatchMode = Literal["contexts", "stratified"]
-MINIBATCH_MODES = get_args(MinibatchMode)
-"""``"contexts"``: each minibatch a set of whole contexts; ``"stratified"``: MOCHA's, every context
-in every minibatch with the same random share of its trajectories."""
+Recompute = Literal["minibatch", "update"]
+RECOMPUTES = get_args(Recompute)
+"""When values, GAE and advantages are computed: in every minibatch's loss (Brax's, MOCHA's) or
+once per update."""
 
 
 @dataclass
@@ -55,148 +58,16 @@ class PPOConfig:
     minibatches: int = 8
     """Minibatches per pass (see ``minibatch_mode``)."""
     advantage_norm: AdvantageNorm = "per_design"
-    """Advantages normalised per objective within each design group (per_design), or over the batch."""
+    """Advantages normalised per objective within each design group (per_design), or over the (mini)batch."""
     minibatch_mode: MinibatchMode = "stratified"
     """contexts: whole contexts per minibatch; stratified: a share of every context's trajectories."""
+    advantage: AdvantageEstimator = "brax"
+    """Policy advantage: brax (Brax PPO's compute_gae: r + gamma vs' - V, a truncated step 0) or gae (GAE_t, bootstrapped)."""
+    recompute: Recompute = "minibatch"
+    """Values, GAE, advantages: in every minibatch with the current critic and normaliser (Brax's), or once per update."""
 
     def __post_init__(self) -> None:
         check_choices(self)
-
-
-class PPOLoss(NamedTuple):
-    """The loss and its terms, each a scalar tensor (only ``loss`` carries gradients)."""
-
-    loss: Tensor
-    """``policy_loss + value_coef * value_loss - entropy_coef * entropy``."""
-    policy_loss: Tensor
-    """Negated clipped surrogate, averaged over valid samples."""
-    value_loss: Tensor
-    """Squared error of vector values against vector returns, mean over objectives and samples."""
-    entropy: Tensor
-    """Mean entropy estimate."""
-    approx_kl: Tensor
-    """Mean of ``(ratio - 1) - log(ratio)``, an estimate of KL(old || new)."""
-    clip_fraction: Tensor
-    """Fraction of valid samples with ``|ratio - 1| > clip``."""
-
-
-METRICS = (*PPOLoss._fields, "grad_norm")
-"""Scalar metrics of ``MOPPO.update``, besides ``explained_variance [n_obj]``."""
-
-
-class Minibatch(NamedTuple):
-    """The samples of a set of whole contexts, ``[G_mb, T*C, ...]`` (fields as ``PPOBatch``)."""
-
-    contexts: Tensor
-    obs: Tensor
-    u: Tensor
-    log_prob: Tensor
-    advantages: Tensor
-    returns: Tensor
-    valid: Tensor
-
-
-@dataclass
-class PPOBatch:
-    """One rollout prepared for the update, per context: ``[G, T*C, ...]``.
-
-    Invalid samples hold zeros (and ``valid`` False), so nothing non-finite reaches a network.
-    """
-
-    contexts: Tensor  # [G, ctx_dim]
-    obs: Tensor  # [G, T*C, obs_dim]
-    u: Tensor  # [G, T*C, A]
-    log_prob: Tensor  # [G, T*C], of the rollout policy
-    advantages: Tensor  # [G, T*C], normalised, then scalarised with the context's w
-    returns: Tensor  # [G, T*C, n_obj]
-    valid: Tensor  # [G, T*C] bool
-    explained_variance: Tensor  # [n_obj], of the rollout values
-
-    def select(self, idx: Tensor, out: Minibatch | None = None, dim: int = 0) -> Minibatch:
-        """Contexts ``idx`` (``dim=0``), or samples ``idx`` of every context (``dim=1``), gathered
-        on the device (into ``out``'s tensors if given)."""
-        fields = [getattr(self, name) for name in Minibatch._fields]
-        whole = [dim == 1 and name == "contexts" for name in Minibatch._fields]  # every context, as it is
-        if out is None:
-            return Minibatch(*(x if keep else x.index_select(dim, idx) for x, keep in zip(fields, whole)))
-        for x, dst, keep in zip(fields, out, whole):
-            dst.copy_(x) if keep else torch.index_select(x, dim, idx, out=dst)
-        return out
-
-
-def masked_mean(x: Tensor, valid: Tensor) -> Tensor:
-    """Mean of ``x`` over the entries where ``valid`` (same shape, bool); 0 if there are none."""
-    return torch.where(valid, x, 0.0).sum() / valid.sum().clamp_min(1)
-
-
-def ppo_loss(
-    log_prob: Tensor,
-    old_log_prob: Tensor,
-    advantages: Tensor,
-    values: Tensor,
-    returns: Tensor,
-    entropy: Tensor,
-    valid: Tensor,
-    clip: float,
-    value_coef: float,
-    entropy_coef: float,
-) -> PPOLoss:
-    """Clipped PPO surrogate on scalar advantages plus the vector value loss, masked by ``valid``.
-
-    ``log_prob, old_log_prob, advantages, entropy, valid: [...]``; ``values, returns:
-    [..., n_obj]``. Invalid samples affect neither the loss nor its gradients, even where
-    they hold NaN or inf.
-    """
-    log_ratio = torch.where(valid, log_prob - old_log_prob, 0.0)
-    ratio = log_ratio.exp()
-    surrogate = torch.minimum(ratio * advantages, ratio.clamp(1 - clip, 1 + clip) * advantages)
-    policy_loss = -masked_mean(surrogate, valid)
-    error = torch.where(valid.unsqueeze(-1), values - returns, 0.0)  # masked before squaring
-    value_loss = masked_mean(error.square().mean(-1), valid)
-    mean_entropy = masked_mean(entropy, valid)
-    with torch.no_grad():
-        approx_kl = masked_mean((ratio - 1) - log_ratio, valid)
-        clip_fraction = masked_mean(((ratio - 1).abs() > clip).to(ratio.dtype), valid)
-    loss = policy_loss + value_coef * value_loss - entropy_coef * mean_entropy
-    return PPOLoss(loss, policy_loss, value_loss, mean_entropy, approx_kl, clip_fraction)
-
-
-def normalize_advantages(adv: Tensor, valid: Tensor, M: int, mode: str) -> Tensor:
-    """Normalise ``adv [T, N, n_obj]`` per objective over valid entries (``valid [T, N]``).
-
-    ``"per_design"``: within each of the ``M`` design groups; ``"batch"``: over all worlds.
-    Invalid entries come out as 0.
-    """
-    if mode not in ADVANTAGE_NORMS:
-        raise ValueError(f"unknown advantage_norm {mode!r}; valid: {', '.join(ADVANTAGE_NORMS)}")
-    return normalize_per_design(adv, M if mode == "per_design" else 1, mask=valid)
-
-
-def explained_variance(values: Tensor, returns: Tensor, valid: Tensor) -> Tensor:
-    """``1 - Var(returns - values) / Var(returns)`` per objective over valid entries: ``[n_obj]``.
-
-    ``values, returns: [..., n_obj]``, ``valid: [...]``; NaN where the returns do not vary.
-    """
-    keep = valid.unsqueeze(-1).flatten(0, -2)  # [B, 1]
-    count = keep.sum().clamp_min(1)
-
-    def variance(x: Tensor) -> Tensor:  # [..., n_obj] -> [n_obj]
-        x = x.flatten(0, -2)
-        mean = torch.where(keep, x, 0.0).sum(0) / count
-        return torch.where(keep, x - mean, 0.0).square().sum(0) / count
-
-    var_returns = variance(returns)
-    return torch.where(var_returns > 0, 1 - variance(returns - values) / var_returns, torch.nan)
-
-
-def to_contexts(x: Tensor, G: int) -> Tensor:
-    """Regroup ``x [T, N, ...]`` into ``[G, T*C, ...]``: each context's samples together."""
-    return x.unflatten(1, (G, -1)).transpose(0, 1).flatten(1, 2)
-
-
-def from_contexts(x: Tensor, T: int) -> Tensor:
-    """The inverse of ``to_contexts``: ``x [G, T*C, ...]`` back to ``[T, N, ...]``."""
-    return x.unflatten(1, (T, -1)).transpose(0, 1).flatten(1, 2)
 
 
 class MOPPO:
@@ -205,6 +76,10 @@ class MOPPO:
     Owns one Adam optimiser over actor and critic parameters and a ``torch.Generator`` on
     ``device`` for action noise, minibatch shuffles and entropy samples; ``state_dict``
     holds networks, optimiser and generator together.
+
+    ``normalizer``: the running observation normaliser the collector acts with. With
+    ``cfg.recompute == "minibatch"`` the loss normalises the stored raw observations with it, as
+    it stands after the rollout's update (none: observations enter the networks as they are).
 
     ``reduce_gradients``, if given, is called with the parameters after every ``backward``
     and before the gradient-norm clip: data-parallel training passes the all-reduce that
@@ -230,21 +105,17 @@ class MOPPO:
         reduce_gradients: Callable[[Sequence[Tensor]], None] | None = None,
         trajectory_length: int | None = None,
         *,
+        normalizer: RunningMeanStd | None = None,
         cuda_graph: bool = False,
         compile_loss: bool = False,
         fused_adam: bool = False,
     ) -> None:
-        self.actor, self.critic, self.cfg = actor, critic, cfg
+        self.actor, self.critic, self.cfg, self.normalizer = actor, critic, cfg, normalizer
         self.cuda_graph, self.fused_adam = cuda_graph, fused_adam
         self.trajectory_length = trajectory_length
         self.reduce_gradients = reduce_gradients
         self.M, self.K, self.C = M, K, C
         self.G, self.N = M * K, M * K * C
-        if cfg.minibatch_mode == "contexts" and self.G % cfg.minibatches != 0:
-            raise ValueError(
-                f"minibatches={cfg.minibatches} does not divide the G = M*K = {self.G} contexts; "
-                "each minibatch must hold the same number of whole contexts"
-            )
         self.n_obj = critic.n_obj
         self.params = [*actor.parameters(), *critic.parameters()]
         self.device = torch.device(device)
@@ -255,8 +126,11 @@ class MOPPO:
         self.optimizer = torch.optim.Adam(self.params, lr=cfg.learning_rate, eps=cfg.adam_eps,
                                           capturable=cuda_graph, fused=fused_adam)
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.layout = MinibatchLayout(cfg.minibatch_mode, cfg.minibatches, self.G, self.generator)
+        self.groups = torch.arange(self.G, device=self.device) // K  # each context's design
+        self.steps = trajectory_length  # of a trajectory; `prepare` sets it from the rollout if None
         self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
-        self._graph: _GraphedStep | None = None
+        self._graph: GraphedStep | None = None
         # fullgraph: a graph break could hide a host sync; shapes are fixed by the run's sizes.
         self._step_loss = torch.compile(self.minibatch_loss, fullgraph=True) if compile_loss else self.minibatch_loss
 
@@ -312,115 +186,116 @@ class MOPPO:
 
     @torch.no_grad()
     def prepare(self, storage: RolloutStorage, contexts: Tensor) -> PPOBatch:
-        """Vector GAE, advantage normalisation and scalarisation, regrouped per context."""
+        """The rollout regrouped per context; with ``recompute == "update"``, also its advantages
+        (vector GAE from the rollout's values, normalised, scalarised) and value targets."""
         self._check_contexts(contexts)
         if storage.N != self.N:
             raise ValueError(f"storage holds N={storage.N} worlds, expected M*K*C = {self.N}")
         valid = storage.valid  # [T, N]
-        keep = valid.unsqueeze(-1)  # [T, N, 1]
-        adv, returns = storage.compute_gae(self.cfg.gamma, self.cfg.gae_lambda, self.trajectory_length)  # [T, N, n_obj]
-        adv = normalize_advantages(adv, valid, self.M, self.cfg.advantage_norm)
-        w_world = world_contexts(contexts[:, : self.n_obj], self.C)  # [N, n_obj]
-        G = self.G
-        return PPOBatch(
-            contexts=contexts,
-            obs=to_contexts(torch.where(keep, storage.obs, 0.0), G),
-            u=to_contexts(torch.where(keep, storage.u, 0.0), G),
-            log_prob=to_contexts(torch.where(valid, storage.log_prob, 0.0), G),
-            advantages=to_contexts(scalarize(adv, w_world), G),
-            returns=to_contexts(returns, G),
-            valid=to_contexts(valid, G),
-            explained_variance=explained_variance(torch.where(keep, storage.values, 0.0), returns, valid),
-        )
+        self.steps = self.trajectory_length or storage.T  # one trajectory per world's rollout if not given
 
-    def minibatch_indices(self, samples: int) -> Tensor:
-        """A fresh shuffle into ``minibatches`` rows, for ``samples`` (``T * C``) per context.
+        def grouped(x: Tensor) -> Tensor:  # [T, N, ...] -> [G, C*T, ...], invalid entries 0
+            return to_contexts(torch.where(valid.view(*valid.shape, *[1] * (x.dim() - 2)), x, 0), self.G)
 
-        Contexts mode: the ``G`` contexts, ``[minibatches, G // minibatches]``. Stratified mode:
-        sample positions within every context ``[minibatches, S]``, whole trajectories of
-        ``trajectory_length`` steps (one shuffle of the ``T / L * C`` trajectories, the same for
-        every context; a context's sample ``t * C + c`` is step ``t`` of world ``c``).
-        """
-        mb = self.cfg.minibatches
-        if self.cfg.minibatch_mode == "contexts":
-            return torch.randperm(self.G, generator=self.generator, device=self.device).view(mb, -1)
-        T = samples // self.C
-        L = self.trajectory_length or T
-        n = (T // L) * self.C  # trajectories per context
-        if n % mb:
-            raise ValueError(f"minibatches={mb} does not divide the {n} trajectories of each context "
-                             f"(stratified minibatches: rollouts per update x C)")
-        traj = torch.randperm(n, generator=self.generator, device=self.device).view(mb, -1, 1)  # [mb, n / mb, 1]
-        steps = (traj // self.C) * L + torch.arange(L, device=self.device)  # [mb, n / mb, L]
-        return (steps * self.C + traj % self.C).flatten(1)
+        common = dict(contexts=contexts, groups=self.groups, u=grouped(storage.u), log_prob=grouped(storage.log_prob),
+                      valid=to_contexts(valid, self.G))
+        transitions = dict(rewards=grouped(storage.rewards), terminated=to_contexts(storage.terminated, self.G),
+                           truncated=to_contexts(storage.truncated, self.G))
+        if self.cfg.recompute == "minibatch":
+            return PPOBatch(obs=grouped(storage.raw_obs), next_obs=grouped(storage.final_obs), **common, **transitions)
+        advantages, returns = self.advantages(PPOBatch(obs=grouped(storage.obs), **common, **transitions),
+                                              grouped(storage.values), grouped(storage.next_values))
+        return PPOBatch(obs=grouped(storage.obs), advantages=advantages, returns=returns, **common)
 
-    def select(self, batch: PPOBatch, idx: Tensor, out: Minibatch | None = None) -> Minibatch:
-        """Minibatch row ``idx`` of ``minibatch_indices``, gathered from ``batch``."""
-        return batch.select(idx, out, dim=0 if self.cfg.minibatch_mode == "contexts" else 1)
-
-    def _noise_shape(self, batch: PPOBatch, idx: Tensor) -> tuple[int, ...]:
-        """The entropy sample's shape for minibatch ``idx`` (its ``u``'s)."""
-        if self.cfg.minibatch_mode == "contexts":
-            return (len(idx), *batch.u.shape[1:])
-        return (batch.u.shape[0], len(idx), batch.u.shape[2])
+    def advantages(self, batch: PPOBatch, values: Tensor, next_values: Tensor) -> tuple[Tensor, Tensor]:
+        """Scalarised advantages ``[G, S]`` and vector value targets ``[G, S, n_obj]`` of ``batch``'s
+        transitions (trajectories of ``steps`` steps, set by ``prepare``), from ``values`` and
+        ``next_values [G, S, n_obj]``: vector GAE (``cfg.advantage``), normalised per objective
+        within each design group (``cfg.advantage_norm``), scalarised with each context's ``w``."""
+        cfg, L = self.cfg, self.steps
+        if L is None:
+            raise RuntimeError("the trajectory length is not known: give MOPPO trajectory_length, or prepare a batch first")
+        adv, returns = vector_gae(*(trajectories(x, L) for x in (batch.rewards, values, next_values, batch.terminated,
+                                                                 batch.truncated)),
+                                  cfg.gamma, cfg.gae_lambda, cfg.advantage, valid=trajectories(batch.valid, L))
+        adv, returns = adv.flatten(1, 2), returns.flatten(1, 2)
+        per_design = cfg.advantage_norm == "per_design"
+        groups = batch.groups if per_design else torch.zeros_like(batch.groups)
+        adv = normalize_groups(adv, groups, self.M if per_design else 1, batch.valid)
+        return scalarize(adv, batch.contexts[:, : self.n_obj]), returns
 
     def entropy_noise(self, shape: Sequence[int]) -> Tensor:
         """Standard normal noise of the minibatch's ``u`` shape for its entropy sample."""
         return torch.randn(tuple(shape), device=self.device, generator=self.generator)
 
-    def minibatch_loss(self, mb: Minibatch, noise: Tensor) -> PPOLoss:
-        """The PPO loss of one gathered minibatch, with parameters regenerated with grad.
+    def minibatch_loss(self, mb: PPOBatch, noise: Tensor) -> tuple[PPOLoss, Tensor]:
+        """The PPO loss of one gathered minibatch, with parameters regenerated with grad, and the
+        explained variance ``[n_obj]`` of its values before the step.
 
         The entropy is Brax's estimate at a fresh reparameterised sample of the current policy,
         ``noise`` its ``N(0, 1)`` draw (``entropy_noise``).
         """
-        loc, scale = self.actor.dist_params(self.actor.make_params(mb.contexts), mb.obs)
+        recompute = self.cfg.recompute == "minibatch"
+        obs = self._normalize(mb.obs) if recompute else mb.obs
+        loc, scale = self.actor.dist_params(self.actor.make_params(mb.contexts), obs)
+        critic_params = self.critic.make_params(mb.contexts)
+        values = self.critic.values(critic_params, obs)
+        if recompute:
+            with torch.no_grad():
+                next_values = self.critic.values(critic_params, self._normalize(mb.next_obs))
+                advantages, returns = self.advantages(mb, values.detach(), next_values)
+        else:
+            advantages, returns = mb.advantages, mb.returns
         entropy = distributions.entropy(scale, distributions.sample(loc, scale, noise=noise))
-        return ppo_loss(
+        loss = ppo_loss(
             log_prob=distributions.log_prob(loc, scale, mb.u),
             old_log_prob=mb.log_prob,
-            advantages=mb.advantages,
-            values=self.critic.values(self.critic.make_params(mb.contexts), mb.obs),
-            returns=mb.returns,
+            advantages=advantages,
+            values=values,
+            returns=returns,
             entropy=entropy,
             valid=mb.valid,
             clip=self.cfg.clip,
             value_coef=self.cfg.value_coef,
             entropy_coef=self.cfg.entropy_coef,
         )
+        return loss, explained_variance(values.detach(), returns, mb.valid)
 
-    def minibatch_step(self, mb: Minibatch, noise: Tensor) -> Tensor:
-        """One optimiser step on one minibatch; returns ``[len(METRICS)]`` (no host sync)."""
-        terms = self._step_loss(mb, noise)
+    def minibatch_step(self, mb: PPOBatch, noise: Tensor) -> Tensor:
+        """One optimiser step on one minibatch; returns ``[len(METRICS) + n_obj]`` (no host sync)."""
+        terms, explained = self._step_loss(mb, noise)
         self.optimizer.zero_grad(set_to_none=True)
         terms.loss.backward()
         if self.reduce_gradients is not None:  # e.g. averaged over data-parallel ranks
             self.reduce_gradients(self.params)
         grad_norm = torch.nn.utils.clip_grad_norm_(self.params, self.cfg.max_grad_norm)
         self.optimizer.step()
-        return torch.stack([*terms, grad_norm]).detach()
+        return torch.cat([torch.stack([*terms, grad_norm]), explained]).detach()
 
     def update(self, storage: RolloutStorage, contexts: Tensor) -> dict[str, Tensor]:
         """``epochs`` passes of minibatch SGD over the rollout; returns metric tensors.
 
         Metrics (``PPOLoss`` fields and ``grad_norm``, the norm before clipping) are averaged
-        over minibatches; ``explained_variance [n_obj]`` is of the rollout values. Nothing is
-        read back to the host. The rollout parameters are stale afterwards: call
-        ``begin_rollout`` again before acting.
+        over minibatches, and ``explained_variance [n_obj]`` (of each minibatch's values before
+        its step) too, ignoring minibatches whose returns do not vary. Nothing is read back to
+        the host. The rollout parameters are stale afterwards: call ``begin_rollout`` again
+        before acting.
         """
         batch = self.prepare(storage, contexts)
-        history: list[Tensor] = []  # one [len(METRICS)] row per minibatch step
+        history: list[Tensor] = []  # one row per minibatch step
         for _ in range(self.cfg.epochs):
-            for idx in self.minibatch_indices(batch.obs.shape[1]):
-                noise = self.entropy_noise(self._noise_shape(batch, idx))  # an input of the step, as a graph needs
+            for idx in self.layout.indices(batch.obs.shape[1], self.steps):
+                noise = self.entropy_noise(self.layout.noise_shape(batch, idx))  # an input of the step, as a graph needs
                 if self.cuda_graph:
-                    self._graph = self._graph or _GraphedStep(self)
+                    self._graph = self._graph or GraphedStep(self.minibatch_step, self.layout.select, self.optimizer,
+                                                             self.device)
                     history.append(self._graph.step(batch, idx, noise))
                 else:
-                    history.append(self.minibatch_step(self.select(batch, idx), noise))
+                    history.append(self.minibatch_step(self.layout.select(batch, idx), noise))
         self._rollout_params = None
-        means = torch.stack(history).mean(0).unbind()
-        return dict(zip(METRICS, means)) | {"explained_variance": batch.explained_variance}
+        rows = torch.stack(history)
+        means = rows[:, : len(METRICS)].mean(0).unbind()
+        return dict(zip(METRICS, means)) | {"explained_variance": rows[:, len(METRICS):].nanmean(0)}
 
     # --- checkpoints -----------------------------------------------------------------------
 
@@ -441,13 +316,16 @@ class MOPPO:
         # step count on the device, an eager step on the CPU wants it off.
         saved, mine = state["optimizer"], {"capturable": self.cuda_graph, "fused": self.fused_adam}
         saved = {**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]}
-        _step_a_copy(saved, self.params)
+        step_a_copy(saved, self.params)
         self.optimizer.load_state_dict(saved)
         self.generator.set_state(state["generator"])
         self._rollout_params = None
         self._graph = None  # it holds the optimiser's old state tensors
 
     # --- helpers ---------------------------------------------------------------------------
+
+    def _normalize(self, obs: Tensor) -> Tensor:
+        return obs if self.normalizer is None else self.normalizer.normalize(obs)
 
     def _check_contexts(self, contexts: Tensor) -> None:
         if contexts.dim() != 2 or contexts.shape[0] != self.G:
@@ -468,59 +346,3 @@ class MOPPO:
         if obs.dim() != 2 or obs.shape[0] != self.N:
             raise ValueError(f"obs: expected shape [N = M*K*C = {self.N}, obs_dim], got {tuple(obs.shape)}")
         return obs.unflatten(0, (self.G, self.C))
-
-
-def on_side_stream(device: torch.device, fn, *args):
-    """``fn(*args)`` on a fresh CUDA stream, ordered after and before the current stream's work:
-    the warm-up a CUDA graph capture needs (libraries initialise per stream)."""
-    side = torch.cuda.Stream(device)
-    side.wait_stream(torch.cuda.current_stream(device))
-    with torch.cuda.stream(side):
-        out = fn(*args)
-    torch.cuda.current_stream(device).wait_stream(side)
-    return out
-
-
-class _GraphedStep:
-    """``MOPPO.minibatch_step`` captured once in a CUDA graph, then replayed per minibatch.
-
-    The first ``WARMUP`` steps run eagerly on a side stream (they are real steps: cuBLAS,
-    autograd and Adam's state initialise there, as graph capture requires); the next step is
-    captured on static input tensors, and every step from then on copies its minibatch and
-    noise into them and replays. Replays perform the same kernels as an eager step.
-    """
-
-    WARMUP = 3
-
-    def __init__(self, ppo: MOPPO) -> None:
-        self.ppo, self.warmed = ppo, 0
-        self.graph: torch.cuda.CUDAGraph | None = None
-        self.static: Minibatch | None = None
-        self.noise = self.metrics = None
-
-    def step(self, batch: PPOBatch, idx: Tensor, noise: Tensor) -> Tensor:
-        ppo = self.ppo
-        if self.warmed < self.WARMUP:
-            self.warmed += 1
-            return on_side_stream(ppo.device, ppo.minibatch_step, ppo.select(batch, idx), noise)
-        if self.graph is None:
-            self.static, self.noise = ppo.select(batch, idx), noise.clone()
-            ppo.optimizer.zero_grad(set_to_none=True)  # gradients are allocated inside the graph
-            self.graph = torch.cuda.CUDAGraph()
-            with torch.cuda.graph(self.graph):
-                self.metrics = ppo.minibatch_step(self.static, self.noise)
-        ppo.select(batch, idx, out=self.static)
-        self.noise.copy_(noise)
-        self.graph.replay()
-        return self.metrics.clone()
-
-
-def _step_a_copy(optimizer_state: dict[str, Any], params) -> None:
-    """One zero-gradient Adam step of copies of `params` from `optimizer_state`: a damaged state
-    (moments of other shapes, missing entries) fails here, when it is loaded, not in an update."""
-    copies = [p.detach().clone().requires_grad_() for p in params]
-    trial = torch.optim.Adam(copies)
-    trial.load_state_dict(copy.deepcopy(optimizer_state))  # the step changes the moments in place
-    for p in copies:
-        p.grad = torch.zeros_like(p)
-    trial.step()

@@ -5,8 +5,6 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from mocha_torch.algorithm.gae import vector_gae
-
 
 class RolloutStorage:
     """Buffers ``[T, N, ...]`` written in place, one step at a time, by :meth:`add`.
@@ -33,6 +31,8 @@ class RolloutStorage:
             return torch.zeros(T, N, *shape, dtype=kind, device=device)
 
         self.obs = buffer(obs_dim)  # [T, N, obs_dim], normalised by the caller
+        self.raw_obs = buffer(obs_dim)  # [T, N, obs_dim], as the env gave them
+        self.final_obs = buffer(obs_dim)  # [T, N, obs_dim], raw: each transition's true next observation
         self.u = buffer(action_dim)  # [T, N, A], pre-tanh samples
         self.log_prob = buffer()  # [T, N]
         self.values = buffer(n_obj)  # [T, N, n_obj], V(s_t)
@@ -47,6 +47,8 @@ class RolloutStorage:
         t: int,
         *,
         obs: Tensor,
+        raw_obs: Tensor,
+        final_obs: Tensor,
         u: Tensor,
         log_prob: Tensor,
         rewards: Tensor,
@@ -58,11 +60,15 @@ class RolloutStorage:
     ) -> None:
         """Copy step ``t``'s tensors (each ``[N, ...]``) into the buffers, allocating nothing.
 
-        ``next_values`` is ``V(final_obs)`` for truncated steps and ``V(next obs)`` otherwise
-        (a terminated step's is ignored). ``values`` and ``next_values`` may be left out and
-        written for the whole rollout at once (the trainer does: ``MOPPO.rollout_values``).
+        ``obs`` is normalised, ``raw_obs`` as the env gave it, ``final_obs`` the transition's true
+        next observation (before an automatic reset). ``next_values`` is ``V(final_obs)`` for
+        truncated steps and ``V(next obs)`` otherwise (a terminated step's is ignored).
+        ``values`` and ``next_values`` may be left out and written for the whole rollout at once
+        (the trainer does, when advantages are computed once per update: ``MOPPO.rollout_values``).
         """
         self.obs[t].copy_(obs)
+        self.raw_obs[t].copy_(raw_obs)
+        self.final_obs[t].copy_(final_obs)
         self.u[t].copy_(u)
         self.log_prob[t].copy_(log_prob)
         self.rewards[t].copy_(rewards)
@@ -72,23 +78,3 @@ class RolloutStorage:
         self.terminated[t].copy_(terminated)
         self.truncated[t].copy_(truncated)
         self.valid[t].copy_(valid)
-
-    def compute_gae(self, gamma: float, lam: float, window: int | None = None) -> tuple[Tensor, Tensor]:
-        """Per-objective ``(advantages, returns)``, each ``[T, N, n_obj]``, via ``vector_gae``
-        (``window``: trajectories of that many steps).
-
-        Invalid transitions enter as zero rewards and values and end their trace (treated as
-        truncated), so their advantages and returns are exactly 0 and the valid step before
-        one bootstraps from its own ``next_values`` alone.
-        """
-        keep = self.valid.unsqueeze(-1)  # [T, N, 1]
-        return vector_gae(
-            torch.where(keep, self.rewards, 0.0),
-            torch.where(keep, self.values, 0.0),
-            torch.where(keep, self.next_values, 0.0),
-            self.terminated & self.valid,
-            self.truncated | ~self.valid,
-            gamma,
-            lam,
-            window,
-        )

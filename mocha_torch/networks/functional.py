@@ -37,6 +37,10 @@ def mlp_param_count(shapes: list[tuple[int, int]]) -> int:
     return sum(fan_out * (fan_in + 1) for fan_out, fan_in in shapes)
 
 
+TRUNCATED_NORMAL_STD = 0.87962566103423978
+"""The standard deviation of a standard normal truncated to [-2, 2] (JAX's and flax's constant)."""
+
+
 def kaiming_init_(weight: Tensor, bias: Tensor, nonlinearity: str) -> None:
     """Kaiming-uniform ``weight [out, in]`` (fan-in mode) and zero ``bias``, in place.
 
@@ -45,6 +49,25 @@ def kaiming_init_(weight: Tensor, bias: Tensor, nonlinearity: str) -> None:
     output layer.
     """
     torch.nn.init.kaiming_uniform_(weight, mode="fan_in", nonlinearity=nonlinearity)
+    torch.nn.init.zeros_(bias)
+
+
+def lecun_init_(weight: Tensor, bias: Tensor, distribution: str) -> None:
+    """LeCun ``weight [out, in]`` (variance ``1 / fan_in``) and zero ``bias``, in place.
+
+    ``"truncated_normal"``: flax's ``nn.Dense`` default, a normal truncated to two of its standard
+    deviations and scaled so that the variance is ``1 / fan_in``; ``"uniform"``: Brax's MLP
+    default, ``U(-sqrt(3 / fan_in), sqrt(3 / fan_in))``.
+    """
+    fan_in = weight.shape[1]
+    if distribution == "truncated_normal":
+        std = (1 / fan_in) ** 0.5 / TRUNCATED_NORMAL_STD
+        torch.nn.init.trunc_normal_(weight, std=std, a=-2 * std, b=2 * std)
+    elif distribution == "uniform":
+        bound = (3 / fan_in) ** 0.5
+        torch.nn.init.uniform_(weight, -bound, bound)
+    else:
+        raise ValueError(f"unknown LeCun distribution {distribution!r}; valid: truncated_normal, uniform")
     torch.nn.init.zeros_(bias)
 
 

@@ -27,7 +27,7 @@ from mocha_torch.networks.functional import (
     mlp_param_count,
     unflatten_base,
 )
-from mocha_torch.networks.mlp import build_mlp
+from mocha_torch.networks.mlp import LayerInit, build_mlp
 
 HeadInit = Literal["zero", "random"]
 HEAD_INITS = get_args(HeadInit)
@@ -80,7 +80,7 @@ class Hypernetwork(nn.Module):
 
     ``head_init`` (one of ``HEAD_INITS``) sets the head's ``W`` at initialisation. ``W`` is
     drawn last, so under the same torch seed the encoder and ``b`` of a network are the same
-    tensors either way.
+    tensors either way. ``encoder_init``: the task encoder's layers (flax's default, as MOCHA's).
     """
 
     hidden_dtype: torch.dtype = torch.float32
@@ -95,12 +95,13 @@ class Hypernetwork(nn.Module):
         embedding_dim: int = 128,
         base_hidden: tuple[int, ...] = (256, 256, 128),
         head_init: str = "zero",
+        encoder_init: LayerInit = "lecun_normal",
     ) -> None:
         super().__init__()
         check_head_init(head_init)
         self.obs_dim, self.ctx_dim, self.out_dim = obs_dim, ctx_dim, out_dim
         self.base_shapes = layer_shapes(obs_dim, base_hidden, out_dim)
-        self.encoder = build_mlp(ctx_dim, encoder_hidden, embedding_dim, nn.SiLU)
+        self.encoder = build_mlp(ctx_dim, encoder_hidden, embedding_dim, nn.SiLU, init=encoder_init)
         self.head = nn.Linear(embedding_dim, mlp_param_count(self.base_shapes))
         with torch.no_grad():
             self.head.weight.zero_()
@@ -135,7 +136,7 @@ class HyperActor(Hypernetwork):
     """MDH policy ``H_pi(w, d)``: base network emits tanh-Gaussian ``(loc, raw scale)``."""
 
     def __init__(self, obs_dim: int, action_dim: int, ctx_dim: int, **sizes) -> None:
-        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init)."""
+        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init, encoder_init)."""
         super().__init__(obs_dim, 2 * action_dim, ctx_dim, **sizes)
         self.action_dim = action_dim
 
@@ -148,7 +149,7 @@ class HyperCritic(Hypernetwork):
     """MDH value network ``H_V(w, d)``: base network emits one value per objective."""
 
     def __init__(self, obs_dim: int, n_obj: int, ctx_dim: int, **sizes) -> None:
-        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init)."""
+        """``sizes``: ``Hypernetwork``'s (encoder_hidden, embedding_dim, base_hidden, head_init, encoder_init)."""
         super().__init__(obs_dim, n_obj, ctx_dim, **sizes)
         self.n_obj = n_obj
 

@@ -7,12 +7,19 @@ this is what makes the MDMLP slower to train than the MDH at an equal parameter 
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import torch
 from torch import Tensor, nn
 
 from mocha_torch.networks import distributions
-from mocha_torch.networks.functional import check_grouped, check_width, hidden_precision, kaiming_init_
+from mocha_torch.networks.functional import check_grouped, check_width, hidden_precision, kaiming_init_, lecun_init_
+from mocha_torch.networks.normalizer import RunningMeanStd
+
+LayerInit = Literal["he", "lecun_normal", "lecun_uniform"]
+"""``"he"``: Kaiming-uniform with the ReLU gain on hidden layers, gain 1 on the output;
+``"lecun_normal"``: flax ``nn.Dense``'s default (truncated normal, variance ``1 / fan_in``);
+``"lecun_uniform"``: Brax's MLP default. Biases start at zero under all three."""
 
 
 def build_mlp(
@@ -21,8 +28,9 @@ def build_mlp(
     out_dim: int,
     activation: type[nn.Module],
     activate_output: bool = False,
+    init: LayerInit = "he",
 ) -> nn.Sequential:
-    """``nn.Linear`` stack ``in_dim -> *hidden -> out_dim``, Kaiming-initialised.
+    """``nn.Linear`` stack ``in_dim -> *hidden -> out_dim``, initialised by ``init``.
 
     ``activation`` follows every hidden layer, and the output layer too when ``activate_output``.
     """
@@ -31,7 +39,10 @@ def build_mlp(
     for i, (fan_in, fan_out) in enumerate(zip(widths[:-1], widths[1:])):
         linear = nn.Linear(fan_in, fan_out)
         activated = i < len(hidden) or activate_output
-        kaiming_init_(linear.weight, linear.bias, "relu" if activated else "linear")
+        if init == "he":
+            kaiming_init_(linear.weight, linear.bias, "relu" if activated else "linear")
+        else:
+            lecun_init_(linear.weight, linear.bias, init.removeprefix("lecun_").replace("normal", "truncated_normal"))
         layers.append(linear)
         if activated:
             layers.append(activation())
@@ -50,21 +61,28 @@ def matched_width(in_dim: int, out_dim: int, n_hidden: int, target: int) -> int:
 
 
 class ContextMLP(nn.Module):
-    """SiLU MLP on ``[obs, context]`` per sample: ``n_hidden`` layers of ``width``."""
+    """SiLU MLP on ``[obs, context]`` per sample, hidden layers of ``widths``.
+
+    ``context_norm``: running statistics of the contexts the network trains on (the trainer
+    updates them); with them, the context enters normalised, as the observation does.
+    """
 
     hidden_dtype: torch.dtype = torch.float32
     """Precision of the hidden layers (``build_actor_critic``'s ``hidden_dtype``); the output
     layer is float32."""
 
-    def __init__(self, obs_dim: int, out_dim: int, ctx_dim: int, width: int, n_hidden: int = 3) -> None:
+    def __init__(self, obs_dim: int, out_dim: int, ctx_dim: int, widths: tuple[int, ...], init: LayerInit = "he",
+                 context_norm: RunningMeanStd | None = None) -> None:
         super().__init__()
         self.obs_dim, self.ctx_dim, self.out_dim = obs_dim, ctx_dim, out_dim
-        self.net = build_mlp(obs_dim + ctx_dim, (width,) * n_hidden, out_dim, nn.SiLU)
+        self.net = build_mlp(obs_dim + ctx_dim, widths, out_dim, nn.SiLU, init=init)
+        self.context_norm = context_norm
 
     def make_params(self, context: Tensor) -> Tensor:
-        """The context ``[G, ctx_dim]`` itself: the MDMLP generates nothing per context."""
+        """The context ``[G, ctx_dim]``, normalised if the network keeps context statistics: the
+        MDMLP generates nothing per context."""
         check_width("context", context, self.ctx_dim)
-        return context
+        return context if self.context_norm is None else self.context_norm.normalize(context)
 
     def acting_params(self, context: Tensor) -> Tensor:
         """``make_params`` (the MDH's interface; autocast casts this network's own weights)."""
@@ -87,8 +105,9 @@ class ContextMLP(nn.Module):
 class MLPActor(ContextMLP):
     """MDMLP policy: tanh-Gaussian parameters from ``[obs, w, d]``."""
 
-    def __init__(self, obs_dim: int, action_dim: int, ctx_dim: int, width: int, n_hidden: int = 3) -> None:
-        super().__init__(obs_dim, 2 * action_dim, ctx_dim, width, n_hidden)
+    def __init__(self, obs_dim: int, action_dim: int, ctx_dim: int, widths: tuple[int, ...], **kwargs) -> None:
+        """``kwargs``: ``ContextMLP``'s (init, context_norm)."""
+        super().__init__(obs_dim, 2 * action_dim, ctx_dim, widths, **kwargs)
         self.action_dim = action_dim
 
     def dist_params(self, params: Tensor, obs: Tensor) -> tuple[Tensor, Tensor]:
@@ -99,8 +118,9 @@ class MLPActor(ContextMLP):
 class MLPCritic(ContextMLP):
     """MDMLP value network: one value per objective from ``[obs, w, d]``."""
 
-    def __init__(self, obs_dim: int, n_obj: int, ctx_dim: int, width: int, n_hidden: int = 3) -> None:
-        super().__init__(obs_dim, n_obj, ctx_dim, width, n_hidden)
+    def __init__(self, obs_dim: int, n_obj: int, ctx_dim: int, widths: tuple[int, ...], **kwargs) -> None:
+        """``kwargs``: ``ContextMLP``'s (init, context_norm)."""
+        super().__init__(obs_dim, n_obj, ctx_dim, widths, **kwargs)
         self.n_obj = n_obj
 
     def values(self, params: Tensor, obs: Tensor) -> Tensor:

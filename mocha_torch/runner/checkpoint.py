@@ -74,7 +74,7 @@ ENTRIES = {"dims": dict, "iteration": int, "env_steps": int, "ppo": dict, "norma
 
 def _check_entries(payload: dict[str, Any], path: Path) -> None:
     """Refuse a checkpoint that lacks an entry, holds NaN or inf, or has a config that is not valid."""
-    from mocha_torch.runner.config import build_config, flatten
+    from mocha_torch.runner.config import saved_config
 
     for key, kind in ENTRIES.items():
         if not isinstance(payload.get(key), kind) or isinstance(payload.get(key), bool):
@@ -84,7 +84,7 @@ def _check_entries(payload: dict[str, Any], path: Path) -> None:
     if bad is not None:
         raise CheckpointError(f"{path} is damaged: {bad} holds NaN or inf; {DAMAGED}")
     try:
-        build_config(flatten(payload["config"]))
+        saved_config(payload["config"])
     except (ValueError, TypeError) as e:
         raise CheckpointError(f"{path} holds a training config that is not valid ({e}); {DAMAGED}") from None
 

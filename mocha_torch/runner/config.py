@@ -22,6 +22,7 @@ from mocha_torch.checks import check_choices
 from mocha_torch.files import read_text
 from mocha_torch.networks import NetworkSizes
 from mocha_torch.networks.factory import Architecture
+from mocha_torch.networks.normalizer import NormalizerConfig
 from mocha_torch.sim import MAX_COUNT
 
 FLOAT32_MAX = float(torch.finfo(torch.float32).max)
@@ -51,6 +52,11 @@ RENAMED = {**{name: f"speed.{name}" for name in ("tf32", "bf16", "collect_cuda_g
            "ppo.cuda_graph": "speed.update_cuda_graph", "ppo.compile": "speed.update_compile",
            "ppo.fused_adam": "speed.fused_adam"}
 """Old field names, still read from the config.json and checkpoints of earlier runs and from config files."""
+
+EARLIER_BEHAVIOUR = {"ppo.advantage": "gae", "ppo.recompute": "update", "normalizer.clip": 10.0,
+                     "normalizer.mlp_context": False, "network.init": "he", "network.mlp_widths": ()}
+"""Fields added after runs were saved without them, with the values those runs trained under: a
+run's saved config that lacks a field takes this value, not the field's default (``saved_config``)."""
 
 
 @dataclass
@@ -85,6 +91,8 @@ class TrainConfig:
     """Network sizes (the paper's by default)."""
     ppo: PPOConfig = field(default_factory=PPOConfig)
     """MO-PPO hyperparameters."""
+    normalizer: NormalizerConfig = field(default_factory=NormalizerConfig)
+    """The running normalisation of the networks' inputs."""
     speed: SpeedConfig = field(default_factory=SpeedConfig)
     """Switches that speed training up on a GPU (all off: the plain float32 recipe)."""
     checkpoint_every: int = 276
@@ -128,9 +136,10 @@ class TrainConfig:
         for name in ("keep_checkpoints", "eval_every", "mocha_eval_every", "cpu_threads", "warmup_epochs"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0 (0 switches it off), got {getattr(self, name)}")
-        for name in ("network.encoder_hidden", "network.base_hidden"):
-            if not _get(self, name) or any(width < 1 for width in _get(self, name)):
-                raise ValueError(f"{name} widths must be positive integers, got {_get(self, name)}")
+        for name in ("network.encoder_hidden", "network.base_hidden", "network.mlp_widths"):
+            widths = _get(self, name)
+            if (not widths and name != "network.mlp_widths") or any(width < 1 for width in widths):
+                raise ValueError(f"{name} widths must be positive integers, got {widths}")
         for name, value in flatten(self.to_dict()).items():
             numbers = value if isinstance(value, tuple) else (value,)
             if any(isinstance(v, float) and not abs(v) <= FLOAT32_MAX for v in numbers):  # NaN too
@@ -212,6 +221,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "eval_partitions": 2, "eval_steps": 200, "mocha_eval_every": 0, "ppo.minibatches": 2,
         "ppo.minibatch_mode": "contexts", "ppo.learning_rate": 1e-3, "ppo.clip": 0.1, "ppo.value_coef": 0.5,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (64, 64),
+        "network.mlp_widths": (),
     },
 }
 
@@ -264,8 +274,8 @@ def _coerce(value: Any, like: Any, name: str) -> Any:
                 raise ValueError
             return bool(value)
         if isinstance(like, tuple):
-            items = value.split(",") if isinstance(value, str) else value
-            return tuple(_coerce_number(v, like[0]) for v in items)
+            items = (value.split(",") if value else []) if isinstance(value, str) else value
+            return tuple(_coerce_number(v, 0) for v in items)  # layer widths: integers
         return _coerce_number(value, like)
     except (TypeError, ValueError):
         raise ValueError(f"config field {name!r} expects {_kind(like)}, got {value!r}") from None
@@ -276,7 +286,7 @@ def _kind(like: Any) -> str:
     if isinstance(like, bool):
         return f"true or false (like {str(like).lower()})"
     if isinstance(like, tuple):
-        return f"comma-separated integers (like {','.join(map(str, like))})"  # layer widths
+        return f"comma-separated integers (like {','.join(map(str, like)) or '64,64'})"  # layer widths
     kind = {int: "an integer", float: "a number", str: "a string"}.get(type(like), type(like).__name__)
     return f"{kind} (like {like!r})"
 
@@ -323,6 +333,13 @@ def build_config(overrides: dict[str, Any]) -> TrainConfig:
     for group, cls in _nested(TrainConfig).items():
         top[group] = cls(**groups[group])
     return TrainConfig(**top)
+
+
+def saved_config(config_dict: dict[str, Any], overrides: dict[str, Any] | None = None) -> TrainConfig:
+    """The TrainConfig of a saved run (its checkpoint's or config.json's dict, nested or flat):
+    fields it lacks take ``EARLIER_BEHAVIOUR``'s values, then ``overrides`` apply."""
+    saved = {RENAMED.get(name, name): value for name, value in flatten(config_dict).items()}
+    return build_config({**EARLIER_BEHAVIOUR, **saved, **(overrides or {})})
 
 
 def _default(f: dataclasses.Field) -> Any:

@@ -30,7 +30,7 @@ import torch.distributed as tdist
 from torch import Tensor
 from torch.utils._pytree import MappingKey, tree_map_with_path
 
-from mocha_torch.algorithm.normalization import RunningMeanStd, merge_stats
+from mocha_torch.networks.normalizer import RunningMeanStd, merge_stats
 
 
 def setup(timeout: timedelta | None = None) -> "Distributed":

@@ -16,7 +16,7 @@ import torch
 from torch import Tensor
 from torch.utils._pytree import tree_leaves
 
-from mocha_torch.algorithm.mo_ppo import on_side_stream
+from mocha_torch.algorithm.captured_step import on_side_stream
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.algorithm.storage import RolloutStorage
 
@@ -109,8 +109,11 @@ class RolloutCollector:
         self.device, n_obj = ppo.device, env.n_obj
         T, N = cfg.rollout_steps, env.num_worlds
         self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, n_obj, self.device)
-        self.raw_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # for the normaliser
-        self.final_obs = torch.zeros(T, N, env.obs_dim, device=self.device)  # raw, for truncations
+        self.rollout_values = cfg.ppo.recompute == "update"  # else the update computes every value itself
+        # The MDMLP's context normalisers (one per network, kept equal) see each valid sample's context.
+        self.context_normalizers = [n for n in (getattr(ppo.actor, "context_norm", None),
+                                                getattr(ppo.critic, "context_norm", None)) if n is not None]
+        self.world_contexts = torch.zeros(N, ppo.actor.ctx_dim, device=self.device)
         self.episode_return = torch.zeros(N, n_obj, device=self.device)
         self.noise = RolloutNoise.allocate(T, ppo, env)
         self.tally = RolloutTally.zeros(n_obj, self.device)
@@ -135,7 +138,8 @@ class RolloutCollector:
         env, ppo = self.env, self.ppo
         ppo.begin_rollout(contexts)
         self.noise.draw(ppo, env)
-        self.w_world.copy_(world_contexts(contexts[:, : env.n_obj], self.cfg.trials))
+        self.world_contexts.copy_(world_contexts(contexts, self.cfg.trials))
+        self.w_world.copy_(self.world_contexts[:, : env.n_obj])
         self.tally.zero_()
         if self.graphed_rollout is None:
             self.obs = self._rollout_steps(self.obs)
@@ -144,16 +148,15 @@ class RolloutCollector:
 
     @torch.no_grad()
     def finish(self) -> dict[str, torch.Tensor]:
-        """The launched rollout's bootstrap values, the normaliser's update and the episode statistics
-        (tensors) over the worlds of every rank."""
-        cfg, env, st, ppo, obs = self.cfg, self.env, self.storage, self.ppo, self.obs
-        # V(s_{t+1}): the next step's value, the bootstrap at the end, the final obs where truncated.
-        st.next_values[:-1] = st.values[1:]
-        st.next_values[-1] = ppo.value(self.normalizer.normalize(obs))
-        for t in torch.nonzero(st.truncated.any(1)).flatten().tolist():
-            final = ppo.value(self.normalizer.normalize(self.final_obs[t]))
-            st.next_values[t] = torch.where(st.truncated[t, :, None], final, st.next_values[t])
-        self.dist.update_normalizer(self.normalizer, self.raw_obs, mask=st.valid)  # with every rank's rows
+        """The launched rollout's bootstrap values (if the update takes the rollout's values), the
+        normalisers' update and the episode statistics (tensors) over the worlds of every rank."""
+        cfg, env, st = self.cfg, self.env, self.storage
+        if self.rollout_values:
+            self._next_values()
+        self.dist.update_normalizer(self.normalizer, st.raw_obs, mask=st.valid)  # with every rank's rows
+        contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
+        for normalizer in self.context_normalizers:
+            self.dist.update_normalizer(normalizer, contexts, mask=st.valid)
         env.check_overflow()
         reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
         nan = torch.tensor(float("nan"), device=self.device)
@@ -162,16 +165,27 @@ class RolloutCollector:
                 "reward_per_step": reward_sum / (cfg.rollout_steps * cfg.num_worlds),
                 "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
 
+    def _next_values(self) -> None:
+        """V(s_{t+1}) of every step: the next step's value, the bootstrap at the end, the final obs
+        where truncated (one pass per step that holds a truncation: a host sync)."""
+        st, ppo, normalize = self.storage, self.ppo, self.normalizer.normalize
+        st.next_values[:-1] = st.values[1:]
+        st.next_values[-1] = ppo.value(normalize(self.obs))
+        for t in torch.nonzero(st.truncated.any(1)).flatten().tolist():
+            final = ppo.value(normalize(st.final_obs[t]))
+            st.next_values[t] = torch.where(st.truncated[t, :, None], final, st.next_values[t])
+
     def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
         """The `rollout_steps` control steps of a rollout from `obs`, then the values of all its
-        steps; returns the last observation. No random draws, host syncs or new inputs of its own:
+        steps if the update takes them; returns the last observation. No random draws, host syncs or new inputs of its own:
         `GraphedRollout` can capture it."""
         for t in range(self.cfg.rollout_steps):
             obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
             next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
             self._record(t, obs, obs_n, u, log_prob, rewards, terminated, truncated, info)
             obs = next_obs
-        self._values()
+        if self.rollout_values:
+            self._values()
         return obs
 
     def _values_step(self) -> None:
@@ -187,10 +201,8 @@ class RolloutCollector:
         """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""
         st, tally = self.storage, self.tally
         valid = ~info["diverged"]
-        st.add(t, obs=obs_n, u=u, log_prob=log_prob, rewards=rewards, terminated=terminated,
-               truncated=truncated, valid=valid)
-        self.raw_obs[t] = obs
-        self.final_obs[t] = info["final_obs"]
+        st.add(t, obs=obs_n, raw_obs=obs, final_obs=info["final_obs"], u=u, log_prob=log_prob, rewards=rewards,
+               terminated=terminated, truncated=truncated, valid=valid)
         valid_rewards = torch.where(valid[:, None], rewards, 0.0)
         tally.reward_sum += valid_rewards.sum(0)
         self.episode_return += valid_rewards

@@ -7,12 +7,12 @@ from pathlib import Path
 
 import torch
 
-from mocha_torch.algorithm import RunningMeanStd
 from mocha_torch.algorithm.sampling import as_float_tensor, check_designs, check_tradeoffs
 from mocha_torch.env import resolve_device
 from mocha_torch.networks import Actor, Critic, build_actor_critic, distributions
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.runner.checkpoint import damaged, load_checkpoint
-from mocha_torch.runner.config import TrainConfig, build_config, flatten
+from mocha_torch.runner.config import TrainConfig, saved_config
 from mocha_torch.runner.trainer import CHECKPOINT
 
 
@@ -67,17 +67,17 @@ def load_run(path: str | Path, device: str | None = None) -> Run:
     path = Path(path)
     file = path / CHECKPOINT if path.is_dir() else path
     state = load_checkpoint(file)
-    config = build_config(flatten(state["config"]))
+    config = saved_config(state["config"])
     if device is None:
         device = config.device if (config.device == "cpu" or torch.cuda.is_available()) else "cpu"
     device = resolve_device(device)
     dims = state["dims"]
     try:  # networks of other sizes than the dims and config say, or a missing entry
         actor, critic = build_actor_critic(config.arch, dims["obs_dim"], dims["action_dim"], dims["n_obj"],
-                                           dims["design_dim"], config.network)
+                                           dims["design_dim"], config.network, normalizer=config.normalizer)
         actor.load_state_dict(state["ppo"]["actor"])
         critic.load_state_dict(state["ppo"]["critic"])
-        normalizer = RunningMeanStd(dims["obs_dim"])
+        normalizer = RunningMeanStd(dims["obs_dim"], clip=config.normalizer.clip)
         normalizer.load_state_dict(state["normalizer"])
     except (KeyError, TypeError, ValueError, RuntimeError) as e:
         raise damaged(file, e) from None

@@ -17,7 +17,7 @@ from typing import Any, Callable, Sequence
 
 import torch
 
-from mocha_torch.runner.config import TrainConfig, build_config, flatten, load_config_file
+from mocha_torch.runner.config import TrainConfig, build_config, flatten, load_config_file, saved_config
 from mocha_torch.runner.stopping import StopRequest
 from mocha_torch.runner.trainer import CHECKPOINT, Trainer, run_side_by_side
 
@@ -64,7 +64,7 @@ def resume_seeds(run_dir: str | Path, overrides: dict[str, Any] | None = None,
         raise ValueError(f"{run_dir} holds no seed runs (seedN/{CHECKPOINT}); start one with --seeds")
     stop = StopRequest()
     return [Trainer.resume(path, overrides, stop=stop,
-                           env=make_env(build_config(load_config_file(path / "config.json"))) if make_env else None)
+                           env=make_env(saved_config(load_config_file(path / "config.json"))) if make_env else None)
             for path in runs]
 
 

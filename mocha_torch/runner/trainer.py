@@ -12,11 +12,12 @@ from typing import Any, Sequence
 import torch
 
 from envs import get_robot
-from mocha_torch.algorithm import MOPPO, RunningMeanStd
+from mocha_torch.algorithm import MOPPO
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
 from mocha_torch.networks import build_actor_critic, param_count
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.runner.checkpoint import damaged, load_checkpoint, save_checkpoint
-from mocha_torch.runner.config import TrainConfig, build_config, flatten
+from mocha_torch.runner.config import TrainConfig, saved_config
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
 from mocha_torch.runner.rollout import RolloutCollector
@@ -72,14 +73,16 @@ class Trainer:
         self.env, self.robot = env, robot
         self.n_obj = env.n_obj
         actor, critic = build_actor_critic(cfg.arch, env.obs_dim, env.action_dim, env.n_obj, env.design_dim,
-                                           cfg.network, torch.bfloat16 if cfg.speed.bf16 else torch.float32)
+                                           cfg.network, torch.bfloat16 if cfg.speed.bf16 else torch.float32,
+                                           cfg.normalizer)
         self.actor, self.critic = actor.to(self.device), critic.to(self.device)
+        self.normalizer = RunningMeanStd(env.obs_dim, clip=cfg.normalizer.clip).to(self.device)
         self.ppo = MOPPO(self.actor, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
                          reduce_gradients=dist.average_gradients if dist.enabled else None,
-                         trajectory_length=cfg.unroll, cuda_graph=cfg.speed.update_cuda_graph,
-                         compile_loss=cfg.speed.update_compile, fused_adam=cfg.speed.fused_adam)
+                         trajectory_length=cfg.unroll, normalizer=self.normalizer,
+                         cuda_graph=cfg.speed.update_cuda_graph, compile_loss=cfg.speed.update_compile,
+                         fused_adam=cfg.speed.fused_adam)
         dist.check_identical(self.ppo.params, "initial network weights")
-        self.normalizer = RunningMeanStd(env.obs_dim).to(self.device)
         self.collector = RolloutCollector(cfg, env, self.ppo, self.normalizer, dist)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
@@ -239,7 +242,7 @@ class Trainer:
         """Continue the run in `run_dir` from its checkpoint; `overrides` may change e.g. `steps`.
         Any number of ranks can resume a checkpoint written by any number of ranks."""
         state = load_checkpoint(Path(run_dir) / CHECKPOINT)
-        cfg = build_config({**flatten(state["config"]), **(overrides or {})})
+        cfg = saved_config(state["config"], overrides)
         trainer = cls(cfg, run_dir, env=env, dist=dist, stop=stop)
         try:  # a damaged entry fails here, before any training
             trainer.load_state_dict(state)
