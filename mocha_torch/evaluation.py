@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 
 from envs.parametric import ORIGINAL_DESIGN_VALUE
-from mocha_torch.algorithm.normalization import RunningMeanStd
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.algorithm.sampling import (
     check_designs, check_tradeoffs, context_grid, sample_designs, sample_tradeoffs, simplex_grid,
 )

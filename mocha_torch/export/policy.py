@@ -34,9 +34,9 @@ class DeployedPolicy(nn.Module):
         super().__init__()
         policy = run.policy(tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
         normalizer = run.normalizer
-        # as RunningMeanStd.normalize computes them for float32 observations, so the results are bitwise its
-        self.register_buffer("mean", normalizer.mean.float().cpu())
-        self.register_buffer("inv_std", torch.rsqrt(normalizer.var + normalizer.eps).float().cpu())
+        mean, inv_std = normalizer.affine(torch.float32)  # as normalize computes them: bitwise its results
+        self.register_buffer("mean", mean.cpu())
+        self.register_buffer("inv_std", inv_std.cpu())
         self.clip = normalizer.clip
         self.action_dim = run.actor.action_dim
         self.action_transform = get_robot(run.config.robot).action_transform
@@ -50,7 +50,9 @@ class DeployedPolicy(nn.Module):
         self.net = nn.Sequential(*layers).float().cpu().eval()
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = ((obs - self.mean) * self.inv_std).clamp(-self.clip, self.clip)
+        x = (obs - self.mean) * self.inv_std
+        if self.clip > 0:
+            x = x.clamp(-self.clip, self.clip)
         if self.context is not None:
             x = torch.cat([x, self.context.expand(obs.shape[0], -1)], dim=-1)
         return self.action_transform(torch.tanh(self.net(x)))
