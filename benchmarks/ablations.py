@@ -11,7 +11,7 @@ with the project's own command line, `python -m mocha_torch train ROBOT --preset
 `--jobs` trainings at a time. Each trained run, and each variant's networks at iteration 0
 (the same `Trainer`, not run), is then measured with the project's own code:
 
-- the quick evaluation front (`Trainer.evaluate_front`: deterministic returns of a Das-Dennis
+- the quick evaluation front (`Trainer.fronts`: deterministic returns of a Das-Dennis
   grid of trade-offs x the original and a fixed Sobol sample of designs) and its hypervolume
   and spacing (`metrics.py`), at `--eval-designs`, `--eval-partitions`, `--eval-steps`;
 - behavioural diversity across contexts: a fixed set of observations (visited by the run's own
@@ -132,7 +132,7 @@ def measure(trainer: Trainer, args: argparse.Namespace) -> dict[str, Any]:
     """The quick evaluation front's metrics and the behavioural diversity of `trainer`'s networks."""
     t0 = time.perf_counter()
     robot = trainer.robot
-    front = trainer.evaluate_front()
+    front = trainer.fronts()
     run = Run(trainer.run_dir, trainer.cfg, trainer.actor, trainer.critic, trainer.normalizer, trainer.iteration,
               trainer.env_steps, robot.design_dim)
     obs = fixed_observations(run, robot, args.obs_worlds, args.obs_steps, args.obs_every)

@@ -114,3 +114,24 @@ class FrontEvaluation:
         returns = self.evaluator.returns(self.grid.tradeoffs, self.grid.designs).mean(1)  # [P, n_obj] cell means
         returns = returns.cpu().double().numpy()
         return {"hypervolume": hypervolume(returns), "spacing": spacing(returns), "returns": returns}
+
+
+class TrainingFronts:
+    """The fronts a training run logs, by kind: ``eval`` (ours: the original and Sobol designs x a
+    Das-Dennis grid) or ``eval_mocha`` (MOCHA's: Sobol designs x sampled trade-offs, the
+    non-dominated cell means). Each kind's grid is built at its first evaluation."""
+
+    GRIDS = {"eval": quick_grid, "eval_mocha": mocha_grid}
+
+    def __init__(self, cfg, actor: Actor, normalizer: RunningMeanStd, robot, device, dims: tuple[int, int]) -> None:
+        """``dims``: ``(n_obj, design_dim)`` of the environment trained on."""
+        self.cfg, self.actor, self.normalizer, self.robot, self.device = cfg, actor, normalizer, robot, device
+        self.dims, self.fronts = dims, {}
+
+    def __call__(self, kind: str = "eval") -> dict:
+        """The front of kind ``kind`` under the current policy: its hypervolume, spacing and cell returns."""
+        if kind not in self.fronts:
+            grid = self.GRIDS[kind](self.cfg, *self.dims, self.device)
+            self.fronts[kind] = FrontEvaluation(grid, self.actor, self.normalizer, self.robot, self.device,
+                                                seed=self.cfg.seed + 1)
+        return self.fronts[kind]()

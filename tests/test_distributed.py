@@ -21,8 +21,9 @@ import pytest
 import torch
 import torch.multiprocessing as mp
 
-from mocha_torch.algorithm import MOPPO, PPOConfig, RolloutStorage, RunningMeanStd, context_grid
+from mocha_torch.algorithm import MOPPO, PPOConfig, RolloutStorage, context_grid
 from mocha_torch.algorithm import sample_designs, sample_tradeoffs
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.networks import NetworkSizes, build_actor_critic
 from mocha_torch.runner import Trainer
@@ -118,7 +119,8 @@ def fixed_batch(arch: str) -> tuple[torch.Tensor, RolloutStorage]:
 def worlds_of(storage: RolloutStorage, start: int, stop: int) -> RolloutStorage:
     """A storage holding worlds `start:stop` of `storage`."""
     part = RolloutStorage(T, stop - start, OBS, ACT, N_OBJ, "cpu")
-    for name in ("obs", "u", "log_prob", "values", "rewards", "next_values", "terminated", "truncated", "valid"):
+    for name in ("obs", "raw_obs", "final_obs", "u", "log_prob", "values", "rewards", "next_values", "terminated",
+                 "truncated", "valid"):
         getattr(part, name).copy_(getattr(storage, name)[:, start:stop])
     return part
 
@@ -126,7 +128,8 @@ def worlds_of(storage: RolloutStorage, start: int, stop: int) -> RolloutStorage:
 def gradient_and_update(algo: MOPPO, contexts: torch.Tensor, storage: RolloutStorage) -> dict[str, list]:
     """The (reduced) loss gradient over all of `algo`'s contexts, then the weights after `update`."""
     batch = algo.prepare(storage, contexts)
-    algo.minibatch_loss(algo.select(batch, torch.arange(algo.G)), algo.entropy_noise(batch.u.shape)).loss.backward()
+    loss, _ = algo.minibatch_loss(algo.layout.select(batch, torch.arange(algo.G)), algo.entropy_noise(batch.u.shape))
+    loss.loss.backward()
     if algo.reduce_gradients is not None:
         algo.reduce_gradients(algo.params)
     grads = [p.grad.clone() for p in algo.params]

@@ -22,7 +22,7 @@ import torch
 import mocha_torch as mt
 from docs_code import docs_script
 from envs import get_robot
-from mocha_torch.algorithm import RunningMeanStd
+from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.cli import main
 from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.export.policy import DeployedPolicy, onnx_actions, onnx_bytes, probe_observations

@@ -359,7 +359,9 @@ def test_update_mode_advantages_are_gae_of_the_rollout_values(arch: str) -> None
                 if valid[t, n]:
                     expected[g, c * T + t] = ((raw[t, n] - mean) / (std + 1e-8) * contexts[g, :N_OBJ]).sum()
     torch.testing.assert_close(algo.prepare(storage, contexts).advantages, expected)
-    algo.cfg = ppo_cfg(recompute="update", advantage="gae", advantage_norm="batch")
+    batch_cfg = ppo_cfg(recompute="update", advantage="gae", advantage_norm="batch")
+    algo = MOPPO(*build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL), batch_cfg, M, K, C, "cpu",
+                 trajectory_length=L)
     assert (algo.prepare(storage, contexts).advantages - expected).abs().max() > 1e-2
 
 

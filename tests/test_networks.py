@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 
 import pytest
@@ -247,6 +248,84 @@ def test_paper_sizes_parameter_counts(n_obj: int) -> None:
     ctx_dim = n_obj + design_dim
     assert param_count(mdh_actor) == hyper_param_count(obs_dim, 2 * action_dim, ctx_dim, **hyper)
     assert param_count(mdh_critic) == hyper_param_count(obs_dim, n_obj, ctx_dim, **hyper)
-    for mlp, mdh in ((mlp_actor, mdh_actor), (mlp_critic, mdh_critic)):
-        assert abs(param_count(mlp) / param_count(mdh) - 1) < 0.02
-        assert sum(isinstance(m, nn.Linear) for m in mlp.net) == 4  # 3 hidden layers + output
+    # The authors' hand-set MDMLP widths: 29,240,108 parameters cheetah, 29,231,950 walker (their configs).
+    assert [m.out_features for m in mlp_actor.net if isinstance(m, nn.Linear)][:-1] == [2751, 2686, 2655]
+    assert param_count(mlp_actor) + param_count(mlp_critic) == {3: 29_240_108, 2: 29_231_950}[n_obj]
+    matched = build_actor_critic("mlp", obs_dim, action_dim, n_obj, design_dim, dataclasses.replace(sizes, mlp_widths=()))
+    for mlp, mdh in ((*matched, mdh_actor, mdh_critic)[0::2], (*matched, mdh_actor, mdh_critic)[1::2]):
+        assert abs(param_count(mlp) / param_count(mdh) - 1) < 1e-3  # solved to match its MDH network
+        widths = [m.out_features for m in mlp.net if isinstance(m, nn.Linear)][:-1]
+        assert len(widths) == sizes.mlp_hidden_layers and len(set(widths)) == 1
+
+
+def weight_stats(layer: nn.Linear) -> tuple[float, float]:
+    """``(variance * fan_in, max |w| * sqrt(fan_in))`` of a layer's weights."""
+    w, fan_in = layer.weight.detach().double(), layer.in_features
+    return (w.var() * fan_in).item(), (w.abs().max() * fan_in**0.5).item()
+
+
+@pytest.mark.parametrize("init, variance, bound", [("lecun_normal", 1.0, 2 / 0.87962566103423978),
+                                                   ("lecun_uniform", 1.0, 3**0.5), ("he", 2.0, 6**0.5)])
+def test_layer_initialisers_have_their_variance_and_bounds(init: str, variance: float, bound: float) -> None:
+    """flax's ``lecun_normal`` (a normal truncated at two of its standard deviations, rescaled to
+    variance ``1 / fan_in``), Brax's ``lecun_uniform`` (bound ``sqrt(3 / fan_in)``) and He-uniform
+    (variance ``2 / fan_in`` on a hidden layer), each with zero biases."""
+    torch.manual_seed(0)
+    net = build_mlp(300, (2000,), 1, nn.SiLU, init=init)
+    hidden = net[0]
+    var, top = weight_stats(hidden)
+    assert abs(var - variance) < 0.02 * variance  # 600k draws: the sample variance is within 0.5%
+    assert top <= bound * (1 + 1e-6) and top > 0.99 * bound  # the bound holds and is reached
+    assert torch.equal(hidden.bias, torch.zeros_like(hidden.bias))
+    if init == "lecun_normal":  # a truncated normal, not a uniform of the same variance
+        z = hidden.weight.detach().double().flatten() * 300**0.5 / (1 / 0.87962566103423978)
+        assert abs((z.abs() < 1).double().mean().item() - 0.7152) < 0.005  # P(|x| < 1 | |x| < 2), x ~ N(0, 1)
+
+
+@pytest.mark.parametrize("init, encoder, mlp", [("lecun", (1.0, 2 / 0.87962566103423978), (1.0, 3**0.5)),
+                                               ("he", (2.0, 6**0.5), (2.0, 6**0.5))])
+def test_network_init_sets_the_encoders_and_the_mdmlp(init: str, encoder, mlp) -> None:
+    """``network.init``: lecun gives the MDH encoders flax's truncated normal and the MDMLP Brax's
+    uniform (MOCHA's), he gives both He-uniform; the base networks ``b`` are He-uniform either way."""
+    torch.manual_seed(0)
+    sizes = NetworkSizes(encoder_hidden=(512, 512), embedding_dim=64, base_hidden=(64, 64), mlp_widths=(1024, 1024),
+                         init=init)
+    actor, _ = build_actor_critic("mdh", 17, 6, 3, 6, sizes)
+    var, top = weight_stats(actor.encoder[2])  # the second hidden layer: 512 x 512
+    assert abs(var - encoder[0]) < 0.03 * encoder[0] and top <= encoder[1] * (1 + 1e-6)
+    mlp_actor, _ = build_actor_critic("mlp", 17, 6, 3, 6, sizes)
+    var, top = weight_stats(mlp_actor.net[2])  # 1024 x 1024
+    assert abs(var - mlp[0]) < 0.03 * mlp[0] and top <= mlp[1] * (1 + 1e-6)
+    base = actor.head.bias.detach()[: 64 * 17].view(64, 17)  # b's first layer: He-uniform, bound sqrt(6 / 17)
+    assert base.abs().max() <= (6 / 17) ** 0.5 and base.var() * 17 > 1.5
+
+
+def test_mdh_on_d_w_with_permuted_first_layer_computes_what_ours_does_on_w_d() -> None:
+    """MOCHA's context is ``[d, w]``, ours ``[w, d]``: an encoder on ``[d, w]`` whose first-layer
+    columns are ours permuted gives exactly our outputs, so the order changes nothing but which
+    random draw lands on which input."""
+    actor, _ = small_pair()
+    ctx = contexts(5)
+    theirs = copy.deepcopy(actor.encoder)
+    with torch.no_grad():
+        theirs[0].weight.copy_(torch.cat([actor.encoder[0].weight[:, N_OBJ:], actor.encoder[0].weight[:, :N_OBJ]], 1))
+    d_w = torch.cat([ctx[:, N_OBJ:], ctx[:, :N_OBJ]], 1)
+    torch.testing.assert_close(theirs(d_w), actor.encoder(ctx), rtol=0, atol=1e-6)
+
+
+def test_mdmlp_normalises_its_context_with_its_own_statistics() -> None:
+    """``normalizer.mlp_context``: each MDMLP network's ``make_params`` is the context normalised by
+    the running statistics it keeps (in its state_dict); without it the context enters raw."""
+    from mocha_torch.networks.normalizer import NormalizerConfig
+
+    torch.manual_seed(0)
+    sizes = dataclasses.replace(SMALL, mlp_widths=())
+    actor, critic = build_actor_critic("mlp", OBS, ACT, N_OBJ, DESIGN, sizes)
+    ctx = contexts(6)
+    for net in (actor, critic):
+        net.context_norm.update(ctx.double())
+        mean, std = ctx.double().mean(0), ctx.double().std(0, unbiased=False)
+        torch.testing.assert_close(net.make_params(ctx), ((ctx - mean) / std).float())
+        assert {"context_norm.mean", "context_norm.var", "context_norm.count"} <= set(net.state_dict())
+    raw, _ = build_actor_critic("mlp", OBS, ACT, N_OBJ, DESIGN, sizes, normalizer=NormalizerConfig(mlp_context=False))
+    assert raw.context_norm is None and torch.equal(raw.make_params(ctx), ctx)

@@ -138,3 +138,16 @@ def test_sigterm_checkpoints_every_seed_after_the_same_iteration(tmp_path):
     assert output.count("received SIGTERM") == 1  # one request for both runs
     iterations = {load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] for seed in (3, 5)}
     assert len(iterations) == 1 and iterations.pop() < 1000
+
+
+def test_several_seeds_refuse_both_cuda_graphs_before_building_anything(tmp_path):
+    """Two seeds with both CUDA graphs failed on the GPU with an illegal memory access: refused
+    with the fix before any run is built; one seed, or either graph alone, is accepted."""
+    from mocha_torch.runner.seeds import check_graphs
+
+    both = toy_config(device="cuda", **{"speed.collect_cuda_graph": True, "speed.update_cuda_graph": True})
+    with pytest.raises(ValueError, match="cannot use both speed.collect_cuda_graph and speed.update_cuda_graph"):
+        start_seeds(both, [0, 1], tmp_path / "runs")
+    assert not (tmp_path / "runs").exists()
+    check_graphs(both, 1)
+    check_graphs(toy_config(device="cuda", **{"speed.collect_cuda_graph": True}), 2)

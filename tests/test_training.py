@@ -46,6 +46,11 @@ def policy_speed(run, tradeoff, design):
 
 
 BF16_FUSED_ADAM = {"speed.bf16": True, "speed.fused_adam": True, "network.embedding_dim": 32}
+LEARNING_STEPS = 2560 * 120
+"""120 iterations. The authors' LeCun-initialised encoders start the task embedding 2.4x smaller
+than He's did (rms 0.15 against 0.37 at these sizes), so the context-dependent part ``W f`` of the
+generated weights grows about 5x slower at first; at 60 iterations, enough under He, the MDH
+learned at 4 of seeds 0 to 5, at 120 at all six (docs/training.md)."""
 
 
 @pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}), ("mdh", BF16_FUSED_ADAM)],
@@ -53,7 +58,7 @@ BF16_FUSED_ADAM = {"speed.bf16": True, "speed.fused_adam": True, "network.embedd
 def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
     # bf16 with a 32-unit embedding: with this toy's 16 units it learned at 1 of seeds 0 to 3
     # (at seed 0 every unit died), with 32 at all four (docs/performance.md).
-    trainer = toy_trainer(tmp_path, arch=arch, **fast)
+    trainer = toy_trainer(tmp_path, arch=arch, steps=LEARNING_STEPS, **fast)
     assert trainer.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
     trainer.run()
     run = load_run(tmp_path / "run")
@@ -139,23 +144,28 @@ def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
     assert calls == [G] + [G // cfg.ppo.minibatches] * (cfg.ppo.epochs * cfg.ppo.minibatches)
 
 
-def test_compiled_collection_matches_plain(tmp_path):
-    """`speed.collect_compile`: the rollout's acting, its storage and tally writes and its values' one
-    pass through torch.compile give the plain rollout's storage and statistics, iteration after
-    iteration."""
+@pytest.mark.parametrize("recompute", ["minibatch", "update"])
+def test_compiled_collection_matches_plain(tmp_path, recompute):
+    """`speed.collect_compile`: the rollout's acting, its storage and tally writes (and, where the
+    update takes the rollout's values, their one pass) through torch.compile give the plain
+    rollout's storage and statistics, iteration after iteration."""
     from torch._dynamo.eval_frame import _debug_get_cache_entry_list
 
     torch._dynamo.reset()  # so that the compiled code checked below is this test's
-    trainers = [toy_trainer(tmp_path / str(c), **{"speed.collect_compile": c}) for c in (False, True)]
+    trainers = [toy_trainer(tmp_path / str(c), **{"speed.collect_compile": c, "ppo.recompute": recompute})
+                for c in (False, True)]
+    steps = [RolloutCollector._act_step, RolloutCollector._record_step]
+    if recompute == "update":
+        steps.append(RolloutCollector._values_step)
     for _ in range(3):
         stats = [trainer.train_iteration() for trainer in trainers]
         (plain, compiled) = (trainer.collector.storage for trainer in trainers)
-        for name in ("obs", "u", "log_prob", "values", "rewards", "next_values"):
+        for name in ("obs", "raw_obs", "final_obs", "u", "log_prob", "values", "rewards", "next_values"):
             torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-3, atol=1e-3)  # float reordering, compounded over updates
         for name in ("terminated", "truncated", "valid"):
             assert torch.equal(getattr(plain, name), getattr(compiled, name))
         for key in ("episode_return", "reward_per_step", "episodes"):
             torch.testing.assert_close(stats[0][key], stats[1][key], rtol=1e-4, atol=1e-4, equal_nan=True)
     assert stats[0]["episodes"] > 0  # episodes ended, so the tallies were exercised
-    for step in (RolloutCollector._act_step, RolloutCollector._record_step, RolloutCollector._values_step):  # each one compiled
+    for step in steps:  # each one compiled
         assert _debug_get_cache_entry_list(step.__code__), step.__name__

@@ -3,7 +3,8 @@
 from mocha_torch.algorithm.batch import MINIBATCH_MODES, PPOBatch, from_contexts, to_contexts, trajectories
 from mocha_torch.algorithm.gae import ADVANTAGE_ESTIMATORS, vector_gae
 from mocha_torch.algorithm.loss import METRICS, PPOLoss, explained_variance, masked_mean, ppo_loss
-from mocha_torch.algorithm.mo_ppo import ADVANTAGE_NORMS, MOPPO, RECOMPUTES, PPOConfig
+from mocha_torch.algorithm.config import ADVANTAGE_NORMS, RECOMPUTES, PPOConfig
+from mocha_torch.algorithm.mo_ppo import MOPPO
 from mocha_torch.algorithm.normalization import normalize_groups, scalarize
 from mocha_torch.algorithm.sampling import (
     SIMPLEX_ATOL,

@@ -17,7 +17,7 @@ from typing import Any
 
 import torch
 
-from mocha_torch.algorithm.mo_ppo import PPOConfig
+from mocha_torch.algorithm.config import PPOConfig
 from mocha_torch.checks import check_choices
 from mocha_torch.files import read_text
 from mocha_torch.networks import NetworkSizes

@@ -44,13 +44,23 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
     return seeds
 
 
+def check_graphs(cfg: TrainConfig, runs: int) -> None:
+    """Refuse both CUDA graphs for several runs side by side: two seeds with both stopped with an
+    illegal memory access on an H200 (docs/performance.md), while each graph alone ran."""
+    if runs > 1 and cfg.speed.collect_cuda_graph and cfg.speed.update_cuda_graph:
+        raise ValueError(f"{runs} seeds in one process cannot use both speed.collect_cuda_graph and "
+                         "speed.update_cuda_graph (it fails with an illegal memory access on the GPU); turn one off, "
+                         "e.g. --speed.update-cuda-graph false, or train each seed in its own process")
+
+
 def start_seeds(cfg: TrainConfig, seeds: Sequence[int], run_dir: str | Path,
                 make_env: Callable[[TrainConfig], Any] | None = None) -> list[Trainer]:
     """A new run per seed under `run_dir`, each `cfg` with its own `seed`. `make_env(cfg)` may
     supply each run's environment (default: the robot's simulator)."""
+    check_graphs(cfg, len(check_seeds(seeds)))
     stop = StopRequest()
     trainers = []
-    for seed in check_seeds(seeds):
+    for seed in seeds:
         seed_cfg = build_config({**flatten(cfg.to_dict()), "seed": seed})
         env = make_env(seed_cfg) if make_env else None
         trainers.append(Trainer(seed_cfg, seed_dir(run_dir, seed), env=env, stop=stop))
@@ -63,10 +73,11 @@ def resume_seeds(run_dir: str | Path, overrides: dict[str, Any] | None = None,
     runs = seed_runs(run_dir)
     if not runs:
         raise ValueError(f"{run_dir} holds no seed runs (seedN/{CHECKPOINT}); start one with --seeds")
+    configs = [saved_config(load_config_file(path / "config.json"), overrides) for path in runs]
+    check_graphs(configs[0], len(runs))
     stop = StopRequest()
-    return [Trainer.resume(path, overrides, stop=stop,
-                           env=make_env(saved_config(load_config_file(path / "config.json"))) if make_env else None)
-            for path in runs]
+    return [Trainer.resume(path, overrides, stop=stop, env=make_env(cfg) if make_env else None)
+            for path, cfg in zip(runs, configs)]
 
 
 def side_by_side(trainers: Sequence[Trainer]) -> None:

@@ -14,7 +14,7 @@ import torch
 from envs import get_robot
 from mocha_torch.algorithm import MOPPO
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
-from mocha_torch.evaluation import FrontEvaluation, mocha_grid, quick_grid
+from mocha_torch.evaluation import TrainingFronts
 from mocha_torch.networks import build_actor_critic, param_count
 from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.runner.checkpoint import CHECKPOINT, damaged, load_checkpoint, save_checkpoint
@@ -86,7 +86,7 @@ class Trainer:
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
         self.logger = TrainLogger(self.run_dir, cfg, env.objective_names, enabled=dist.is_main)
-        self.evaluations: dict = {}  # kind -> FrontEvaluation, made at the first evaluation
+        self.fronts = TrainingFronts(cfg, self.actor, self.normalizer, robot, self.device, (env.n_obj, env.design_dim))
         self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
         self.stream: torch.cuda.Stream | None = None
 
@@ -144,7 +144,7 @@ class Trainer:
         self.logger.iteration(self.iteration, self.env_steps, out)
         for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
             if every and self.iteration % every == 0 and self.dist.is_main:
-                self.logger.evaluation(self.iteration, self.env_steps, self.evaluate_front(kind), kind)
+                self.logger.evaluation(self.iteration, self.env_steps, self.fronts(kind), kind)
         if self.iteration % cfg.checkpoint_every == 0:
             self.save()
         if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
@@ -163,16 +163,6 @@ class Trainer:
         if agreed:
             self.stop.request()
         return agreed
-
-    def evaluate_front(self, kind: str = "eval") -> dict[str, Any]:
-        """The front of a fixed evaluation grid: `eval` (ours: the original and Sobol designs x a
-        Das-Dennis grid) or `eval_mocha` (MOCHA's: Sobol designs x sampled trade-offs, the
-        non-dominated cell means); its hypervolume, spacing and cell returns."""
-        if kind not in self.evaluations:
-            grid = (quick_grid if kind == "eval" else mocha_grid)(self.cfg, self.n_obj, self.env.design_dim, self.device)
-            self.evaluations[kind] = FrontEvaluation(grid, self.actor, self.normalizer, self.robot, self.device,
-                                                     seed=self.cfg.seed + 1)
-        return self.evaluations[kind]()
 
     # --- checkpoints -----------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
