@@ -148,7 +148,11 @@ def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
 def test_compiled_collection_matches_plain(tmp_path, recompute):
     """`speed.collect_compile`: the rollout's acting, its storage and tally writes (and, where the
     update takes the rollout's values, their one pass) through torch.compile give the plain
-    rollout's storage and statistics, iteration after iteration."""
+    rollout's storage and statistics, iteration after iteration. Each iteration starts both
+    trainers from the plain one's state: updates turn float reordering of 1e-6 into differences
+    of order 1 within three iterations (Adam's steps on gradients near zero follow the sign of
+    the noise: with adam_eps 1e-4 instead of 1e-8 the difference stayed at 4e-3), which says
+    nothing about the compiled rollout."""
     from torch._dynamo.eval_frame import _debug_get_cache_entry_list
 
     torch._dynamo.reset()  # so that the compiled code checked below is this test's
@@ -161,11 +165,12 @@ def test_compiled_collection_matches_plain(tmp_path, recompute):
         stats = [trainer.train_iteration() for trainer in trainers]
         (plain, compiled) = (trainer.collector.storage for trainer in trainers)
         for name in ("obs", "raw_obs", "final_obs", "u", "log_prob", "values", "rewards", "next_values"):
-            torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-3, atol=1e-3)  # float reordering, compounded over updates
+            torch.testing.assert_close(getattr(plain, name), getattr(compiled, name), rtol=1e-4, atol=1e-4)  # float reordering
         for name in ("terminated", "truncated", "valid"):
             assert torch.equal(getattr(plain, name), getattr(compiled, name))
         for key in ("episode_return", "reward_per_step", "episodes"):
             torch.testing.assert_close(stats[0][key], stats[1][key], rtol=1e-4, atol=1e-4, equal_nan=True)
+        trainers[1].load_state_dict(trainers[0].state_dict())
     assert stats[0]["episodes"] > 0  # episodes ended, so the tallies were exercised
     for step in steps:  # each one compiled
         assert _debug_get_cache_entry_list(step.__code__), step.__name__

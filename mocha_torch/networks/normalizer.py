@@ -23,10 +23,6 @@ class NormalizerConfig:
     mlp_context: bool = True
     """The MDMLP normalises its context [w, d] too, as the authors' normaliser covers [obs, d, w]; the MDH's is raw."""
 
-    def __post_init__(self) -> None:
-        if not self.clip >= 0:
-            raise ValueError(f"normalizer.clip must be >= 0 (0: no clip), got {self.clip}")
-
 
 def merge_stats(a: Stats, b: Stats) -> Stats:
     """Combine two sets of population statistics (Chan et al.'s parallel update).

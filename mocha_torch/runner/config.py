@@ -159,6 +159,8 @@ class TrainConfig:
                                          ("max_grad_norm", ppo.max_grad_norm, ppo.max_grad_norm > 0, "> 0")):
             if not ok:
                 raise ValueError(f"ppo.{name} must be {allowed}, got {value}")
+        if not self.normalizer.clip >= 0:
+            raise ValueError(f"normalizer.clip must be >= 0 (0: no clip), got {self.normalizer.clip}")
         for name in ("tradeoffs", "mocha_eval_tradeoffs"):
             if getattr(self, name) < robot.n_obj:
                 raise ValueError(f"{name} (K={getattr(self, name)}) must be at least the {robot.n_obj} objectives of "
@@ -220,6 +222,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "epoch_iterations": 16, "warmup_epochs": 0, "checkpoint_every": 20, "eval_every": 20, "eval_designs": 2,
         "eval_partitions": 2, "eval_steps": 200, "mocha_eval_every": 0, "ppo.minibatches": 2,
         "ppo.minibatch_mode": "contexts", "ppo.learning_rate": 1e-3, "ppo.clip": 0.1, "ppo.value_coef": 0.5,
+        "ppo.advantage": "gae",  # the quickstart learned best with GAE_t (docs/training.md)
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (64, 64),
         "network.mlp_widths": (),
     },
