@@ -110,13 +110,15 @@ def test_onnx_actions_equal_the_runs_policy(bundle):
     assert meta["policy"]["onnx_check"]["max_abs_difference"] <= 1e-5
 
 
-def test_a_paper_sized_base_network_exports_within_1e_5(tmp_path):
+@pytest.mark.parametrize("clip", [0.0, 3.0], ids=["no-clip", "clip-3"])
+def test_a_paper_sized_base_network_exports_within_1e_5(tmp_path, clip):
     """The MDH at the paper's sizes with a random head (so the base network depends on (w, d)) and
-    a normaliser of uneven statistics: the 104k-parameter base network as ONNX."""
+    a normaliser of uneven statistics, without a clip (the authors') and with one that the probe
+    observations reach: the 104k-parameter base network as ONNX."""
     torch.manual_seed(0)
     config = dataclasses.replace(tiny_config(), network=NetworkSizes(head_init="random"))
     actor, critic = build_actor_critic("mdh", 17, 6, 3, 6, config.network)
-    normalizer = RunningMeanStd(17)
+    normalizer = RunningMeanStd(17, clip=clip)
     normalizer.update(torch.randn(1000, 17, dtype=torch.float64) * torch.linspace(0.1, 5, 17) + torch.randn(17))
     run = Run(tmp_path, config, actor.eval(), critic.eval(), normalizer, 0, 0, 6)
     policy = DeployedPolicy(run, [0.2, 0.3, 0.5], DESIGN)
