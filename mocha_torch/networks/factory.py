@@ -92,12 +92,11 @@ def _build(arch: str, obs_dim: int, action_dim: int, n_obj: int, design_dim: int
             target = hyper_param_count(obs_dim, out_dim, ctx_dim, **mdh)
             return (matched_width(obs_dim + ctx_dim, out_dim, n_hidden, target),) * n_hidden
 
-        def context_norm() -> RunningMeanStd | None:
-            return RunningMeanStd(ctx_dim, clip=normalizer.clip) if normalizer.mlp_context else None
-
+        # One set of context statistics, shared by both networks, as the authors' one normaliser.
+        context_norm = RunningMeanStd(ctx_dim, clip=normalizer.clip) if normalizer.mlp_context else None
         return (
-            MLPActor(obs_dim, action_dim, ctx_dim, widths(2 * action_dim), init=mlp_init, context_norm=context_norm()),
-            MLPCritic(obs_dim, n_obj, ctx_dim, widths(n_obj), init=mlp_init, context_norm=context_norm()),
+            MLPActor(obs_dim, action_dim, ctx_dim, widths(2 * action_dim), init=mlp_init, context_norm=context_norm),
+            MLPCritic(obs_dim, n_obj, ctx_dim, widths(n_obj), init=mlp_init, context_norm=context_norm),
         )
     raise ValueError(f"unknown network architecture {arch!r}; valid: {', '.join(ARCHITECTURES)}")
 

@@ -110,9 +110,8 @@ class RolloutCollector:
         T, N = cfg.rollout_steps, env.num_worlds
         self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, n_obj, self.device)
         self.rollout_values = cfg.ppo.recompute == "update"  # else the update computes every value itself
-        # The MDMLP's context normalisers (one per network, kept equal) see each valid sample's context.
-        self.context_normalizers = [n for n in (getattr(ppo.actor, "context_norm", None),
-                                                getattr(ppo.critic, "context_norm", None)) if n is not None]
+        # The MDMLP's context statistics (one set, shared by its two networks) see each valid sample's context.
+        self.context_normalizer = getattr(ppo.actor, "context_norm", None)
         self.world_contexts = torch.zeros(N, ppo.actor.ctx_dim, device=self.device)
         self.episode_return = torch.zeros(N, n_obj, device=self.device)
         self.noise = RolloutNoise.allocate(T, ppo, env)
@@ -154,9 +153,9 @@ class RolloutCollector:
         if self.rollout_values:
             self._next_values()
         self.dist.update_normalizer(self.normalizer, st.raw_obs, mask=st.valid)  # with every rank's rows
-        contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
-        for normalizer in self.context_normalizers:
-            self.dist.update_normalizer(normalizer, contexts, mask=st.valid)
+        if self.context_normalizer is not None:
+            contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
+            self.dist.update_normalizer(self.context_normalizer, contexts, mask=st.valid)
         env.check_overflow()
         reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
         nan = torch.tensor(float("nan"), device=self.device)
@@ -177,8 +176,8 @@ class RolloutCollector:
 
     def _rollout_steps(self, obs: torch.Tensor) -> torch.Tensor:
         """The `rollout_steps` control steps of a rollout from `obs`, then the values of all its
-        steps if the update takes them; returns the last observation. No random draws, host syncs or new inputs of its own:
-        `GraphedRollout` can capture it."""
+        steps if the update takes them; returns the last observation. No random draws, host syncs
+        or new inputs of its own: `GraphedRollout` can capture it."""
         for t in range(self.cfg.rollout_steps):
             obs_n, action, u, log_prob = self._act(obs, self.noise.action[t])
             next_obs, rewards, terminated, truncated, info = self.env.step(action, self.noise.reset[t])
