@@ -1,0 +1,124 @@
+"""benchmarks/paper_table.py on tiny budgets: `run` writes a row's files, `report` builds a table whose
+numbers recompute, with pymoo's own indicators, from the saved fronts."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymoo.indicators.hv import HV
+from scipy import stats
+
+from tiny_run import TINY_OPTIONS
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import paper_table  # noqa: E402
+import table_report  # noqa: E402
+
+# MOCHA's evaluation grid shrunk to 2 designs x 3 trade-offs x 1 rollout; one training iteration.
+SMALL = [*TINY_OPTIONS, "--mocha-eval-designs", "2", "--mocha-eval-tradeoffs", "3", "--mocha-eval-trials", "1",
+         "--mocha-eval-every", "1"]
+SEARCH = ["--search", "--pareto-options", "--pop-size 4 --generations 1 --eval-points 3 --steps 5",
+          "--generalist-options", "--batch 2 --n-init 2 --budget 4 --tradeoffs 3 --steps 5 --front-tradeoffs 3 "
+                                  "--front-steps 5"]
+
+
+def run(tmp: Path, *args: str) -> str:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        paper_table.main(["run", "--robot", "cheetah", "--arch", "mdh", "--steps", "128", "--work-dir",
+                          str(tmp / "runs"), "--results", str(tmp / "results"), *args, *SMALL])
+    return out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def rows(tmp_path_factory):
+    """Seed 0 searched, seed 1 from a second invocation, then the report."""
+    tmp = tmp_path_factory.mktemp("table")
+    run(tmp, "--seeds", "0", *SEARCH)
+    run(tmp, "--seeds", "1")
+    doc = tmp / "results.md"
+    doc.write_text("# Results\n\nkept text\n")
+    with contextlib.redirect_stdout(io.StringIO()):
+        paper_table.main(["report", "--results", str(tmp / "results"), "--doc", str(doc)])
+    return tmp
+
+
+def saved_points(seed_dir: Path) -> np.ndarray:
+    front = json.loads((seed_dir / "front.json").read_text())
+    return np.array([[p[f"return_{n}"] for n in front["objectives"]] for p in front["front"]])
+
+
+def pymoo_hypervolume(points: np.ndarray) -> float:
+    positive = points[np.all(points > 0, axis=1)]
+    return float(HV(ref_point=np.zeros(points.shape[1]))(-positive)) if len(positive) else 0.0
+
+
+def test_row_files(rows):
+    row = rows / "results" / "cheetah_mdh_128"
+    assert sorted(p.name for p in row.iterdir()) == ["seed0", "seed1"]
+    assert {p.name for p in (row / "seed0").iterdir()} == {"summary.json", "front.json", "history.jsonl",
+                                                           "pareto_summary.json", "pareto_front.json", "generalist.json"}
+    assert {p.name for p in (row / "seed1").iterdir()} == {"summary.json", "front.json", "history.jsonl"}
+    for seed in (0, 1):
+        summary = json.loads((row / f"seed{seed}" / "summary.json").read_text())
+        assert (summary["seed"], summary["env_steps"], summary["budget_reached"]) == (seed, 128, True)
+        assert summary["hypervolume"] == pytest.approx(pymoo_hypervolume(saved_points(row / f"seed{seed}")), rel=1e-9)
+        assert "paper_table.py run" in summary["command"] and summary["versions"]["mujoco"]
+        front = json.loads((row / f"seed{seed}" / "front.json").read_text())
+        assert front["objectives"] == ["run", "energy", "height"] and front["cells"] == 6
+        history = [json.loads(line) for line in (row / f"seed{seed}" / "history.jsonl").read_text().splitlines()]
+        assert any("eval_mocha/hypervolume" in r for r in history)
+    searched = json.loads((row / "seed0" / "summary.json").read_text())
+    pareto = json.loads((row / "seed0" / "pareto_summary.json").read_text())
+    assert searched["search"]["archive_front"]["random"]["hypervolume"] == \
+        pareto["archive_front"]["random"]["hypervolume"]["mean"]
+    assert set(searched["search_s"]) == {"pareto", "generalist"}
+    assert not (rows / "runs" / "cheetah_mdh_128" / "seed0" / "checkpoint.pt").is_relative_to(rows / "results")
+
+
+def test_table_recomputes_from_fronts(rows):
+    text = (rows / "results.md").read_text()
+    assert text.startswith("# Results\n\nkept text\n") and table_report.BEGIN in text
+    line = next(li for li in text.splitlines() if li.startswith("| cheetah | MDH | 128 |"))
+    hv = [pymoo_hypervolume(saved_points(rows / "results" / "cheetah_mdh_128" / f"seed{s}")) for s in (0, 1)]
+    mean, low, high = map(float, re.search(r"\| 2 \| ([\d.e+-]+) \[([\d.e+-]+), ([\d.e+-]+)\]", line).groups())
+    assert mean == pytest.approx(np.mean(hv), rel=1e-3)
+    if hv[0] != hv[1]:
+        ci = stats.bootstrap((np.array(hv),), np.mean, method="percentile", n_resamples=10_000,
+                             rng=np.random.default_rng(0)).confidence_interval
+        assert (low, high) == (pytest.approx(ci.low, rel=1e-3), pytest.approx(ci.high, rel=1e-3))
+    assert (rows / "results" / "paper_table_cheetah.png").stat().st_size > 10_000
+    assert "NSGA-III denser and better than random sampling at the same budget:" in text
+    # a second report replaces its section, keeping the rest
+    with contextlib.redirect_stdout(io.StringIO()):
+        paper_table.main(["report", "--results", str(rows / "results"), "--doc", str(rows / "results.md")])
+    assert (rows / "results.md").read_text() == text
+
+
+def test_saved_seed_refused_without_force(rows):
+    with pytest.raises(SystemExit, match="already saved; give --force"):
+        run(rows, "--seeds", "1")
+
+
+def test_report_refuses_a_summary_its_front_contradicts(rows, tmp_path):
+    import shutil
+
+    copy = tmp_path / "results"
+    shutil.copytree(rows / "results", copy)
+    summary = copy / "cheetah_mdh_128" / "seed1" / "summary.json"
+    data = json.loads(summary.read_text())
+    summary.write_text(json.dumps({**data, "hypervolume": data["hypervolume"] * 2 + 1}))
+    with pytest.raises(ValueError, match="summary.json's hypervolume .* is not its front.json's"):
+        table_report.read_rows(copy)
+
+
+def test_steps_label():
+    assert [paper_table.steps_label(n) for n in (3_000_000_000, 250_000_000, 4096, 128, 1_234_567)] == \
+        ["3e9", "2.5e8", "4096", "128", "1234567"]
