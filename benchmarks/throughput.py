@@ -9,7 +9,7 @@
 
   python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
                                   [--stages env,train] [--preset paper|paper-fast|cpu]
-                                  [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
+                                  [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32,fast_tf32_bf16]
                                   [--archs mdh,mlp] [--stages seeds --seeds 1 2 4 8] [TRAIN OPTIONS]
 
 Training stages use the preset's configuration (MOCHA's recipe for paper), with any of
@@ -17,12 +17,12 @@ Training stages use the preset's configuration (MOCHA's recipe for paper), with 
 the number of trials per context C chosen to give the world count: worlds = M * K * C.
 `--variants` times the training stages in several configurations in one process, so their ratios
 are between runs on the same card. Each variant is a set of train options (`VARIANTS`, the
-speed switches of `TrainConfig.speed`, docs/performance.md): `fp32` (none), `tf32` (TF32
+speed switches of `TrainConfig.speed`, docs/performance.md): `fp32` (float32 products), `tf32` (TF32
 matmuls), `graphs` (TF32 with the captured rollout and PPO update; GPU only), `compiled` (`graphs`
 with the update's loss through torch.compile), `fused` (`compiled` with the fused Adam), `fast`
 (the `paper-fast` preset's switches: the captured, compiled rollout and update with the fused
-Adam, in float32) and `fast_tf32_bf16` (`fast` with TF32 matmuls and the networks' hidden
-layers in bf16). The JSON records each variant's options. Keys of a variant other than fp32
+Adam, in float32), `fast_tf32` (the `paper-fast` preset as it is: `fast` in TF32) and
+`fast_tf32_bf16` (`fast_tf32` with the networks' hidden layers in bf16). The JSON records each variant's options. Keys of a variant other than fp32
 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
@@ -114,9 +114,9 @@ def peak_memory_gib(device: torch.device) -> float:
 _GRAPHS = "--speed.tf32 true --speed.collect-cuda-graph true --speed.update-cuda-graph true"
 _COMPILED = f"{_GRAPHS} --speed.update-compile true"
 _FAST = shlex.join(to_options(PRESETS["paper-fast"]))
-VARIANTS = {"fp32": "", "tf32": "--speed.tf32 true", "graphs": _GRAPHS, "compiled": _COMPILED,
-            "fused": f"{_COMPILED} --speed.fused-adam true", "fast": _FAST,
-            "fast_tf32_bf16": f"{_FAST} --speed.tf32 true --speed.bf16 true"}
+VARIANTS = {"fp32": "--speed.tf32 false", "tf32": "--speed.tf32 true", "graphs": _GRAPHS, "compiled": _COMPILED,
+            "fused": f"{_COMPILED} --speed.fused-adam true", "fast": f"{_FAST} --speed.tf32 false",
+            "fast_tf32": f"{_FAST} --speed.tf32 true", "fast_tf32_bf16": f"{_FAST} --speed.tf32 true --speed.bf16 true"}
 """The training configurations `--variants` picks from: `mocha-torch train` options over the preset."""
 
 

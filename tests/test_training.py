@@ -109,7 +109,7 @@ def test_checkpoint_contents_and_config_file(tmp_path):
 
 
 def test_the_defaults_are_mochas_recipe_and_presets_sit_below_files_and_options():
-    """The paper preset (the defaults) holds the authors' training configs (docs/fidelity.md)."""
+    """The paper preset (the defaults, with TF32 products) holds the authors' training configs (docs/fidelity.md)."""
     for robot in ("cheetah", "walker"):
         cfg = resolve(robot, None, {}, {}, cuda_available=True)
         ppo = cfg.ppo
@@ -119,9 +119,9 @@ def test_the_defaults_are_mochas_recipe_and_presets_sit_below_files_and_options(
         assert (ppo.learning_rate, ppo.clip, ppo.gamma, ppo.gae_lambda, ppo.entropy_coef) == (5e-6, 0.2, 0.98, 0.95, 0.01)
         assert (ppo.epochs, ppo.minibatches, ppo.minibatch_mode, ppo.value_coef) == (4, 8, "stratified", 0.25)
         assert (cfg.mocha_eval_designs, cfg.mocha_eval_tradeoffs, cfg.mocha_eval_trials) == (16, 16, 4)
-        assert not any(dataclasses.astuple(cfg.speed))
+        assert dataclasses.asdict(cfg.speed) == {f.name: f.name == "tf32" for f in dataclasses.fields(cfg.speed)}
     fast = resolve("walker", "paper-fast", {"ppo.minibatches": 4}, {}, cuda_available=False)
-    assert dataclasses.asdict(fast.speed) == {"tf32": False, "bf16": False, "collect_cuda_graph": True,  # float32
+    assert dataclasses.asdict(fast.speed) == {"tf32": True, "bf16": False, "collect_cuda_graph": True,  # JAX's DEFAULT
                                               "collect_compile": True, "update_cuda_graph": True,
                                               "update_compile": True, "fused_adam": True}
     assert fast.device == "cuda"  # a preset named decides, not the machine

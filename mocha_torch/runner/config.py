@@ -210,12 +210,13 @@ def _get(cfg: TrainConfig, name: str) -> Any:
 
 
 PRESETS: dict[str, dict[str, Any]] = {
-    # The defaults: MOCHA's training configs (docs/fidelity.md).
-    "paper": {},
+    # The defaults: MOCHA's training configs (docs/fidelity.md), with the float32 products in TF32 as JAX's
+    # DEFAULT precision computes them on the authors' card (docs/fidelity.md, "matmul precision").
+    "paper": {"speed.tf32": True},
     # The same recipe, with the rollout and the update captured and compiled (the same arithmetic up to
     # the order of float operations; docs/performance.md).
-    "paper-fast": {f"speed.{name}": True for name in ("collect_cuda_graph", "collect_compile", "update_cuda_graph",
-                                                      "update_compile", "fused_adam")},
+    "paper-fast": {"speed.tf32": True, **{f"speed.{name}": True for name in (
+        "collect_cuda_graph", "collect_compile", "update_cuda_graph", "update_compile", "fused_adam")}},
     # Small enough to learn visibly on a 2-core CPU in a few minutes.
     "cpu": {
         "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32, "unrolls": 1,
