@@ -56,12 +56,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from mocha_torch import make_env  # noqa: E402
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, simplex_grid  # noqa: E402
-from mocha_torch.networks import distributions  # noqa: E402
-from mocha_torch.plots import read_history  # noqa: E402
-from mocha_torch.runner.checkpoint import CHECKPOINT, load_checkpoint  # noqa: E402
+from mocha_torch.policy import ContextPolicy  # noqa: E402
+from mocha_torch.run_dir import RunDir  # noqa: E402
+from mocha_torch.runner.checkpoint import load_checkpoint  # noqa: E402
 from mocha_torch.runner.options import to_options  # noqa: E402
-from mocha_torch.runner.config import resolve  # noqa: E402
-from mocha_torch.runner.run import Run  # noqa: E402
+from mocha_torch.runner.presets import resolve  # noqa: E402
 from mocha_torch.runner.trainer import Trainer  # noqa: E402
 from mocha_torch.system import device_name  # noqa: E402
 from throughput import describe  # noqa: E402
@@ -97,13 +96,13 @@ def train_command(robot: str, preset: str, variant: str, seed: int, steps: int |
 # --- measurements ----------------------------------------------------------------------------
 
 @torch.no_grad()
-def fixed_observations(run: Run, robot, worlds: int, steps: int, every: int) -> torch.Tensor:
-    """Raw observations `[worlds * steps // every, obs_dim]` visited by `run`'s deterministic
-    policy on the original design at the equal trade-off, every `every` control steps."""
-    env = make_env(robot.name, worlds, run.device, OBS_SEED)
-    original = torch.as_tensor(robot.original_design(), dtype=torch.float32, device=run.device)
+def fixed_observations(policies: ContextPolicy, robot, worlds: int, steps: int, every: int) -> torch.Tensor:
+    """Raw observations `[worlds * steps // every, obs_dim]` visited by the deterministic policy on
+    the original design at the equal trade-off, every `every` control steps."""
+    env = make_env(robot.name, worlds, policies.device, OBS_SEED)
+    original = torch.as_tensor(robot.original_design(), dtype=torch.float32, device=policies.device)
     env.set_designs(original.expand(worlds, -1))
-    policy = run.policy([1 / robot.n_obj] * robot.n_obj, original)
+    policy = policies([1 / robot.n_obj] * robot.n_obj, original)
     obs, kept = env.reset(), []
     for t in range(1, steps + 1):
         obs = env.step(policy(obs))[0]
@@ -113,16 +112,16 @@ def fixed_observations(run: Run, robot, worlds: int, steps: int, every: int) -> 
 
 
 @torch.no_grad()
-def behavioural_diversity(run: Run, robot, obs: torch.Tensor, n_designs: int, partitions: int) -> dict[str, float]:
+def behavioural_diversity(policies: ContextPolicy, robot, obs: torch.Tensor, n_designs: int,
+                          partitions: int) -> dict[str, float]:
     """Std of the deterministic action over the diversity grid's contexts (see `DIVERSITY`)."""
+    device = policies.device
     designs = torch.cat([torch.as_tensor(robot.original_design(), dtype=torch.float32)[None],
-                         sample_designs(n_designs - 1, robot.design_dim, seed=DIV_DESIGN_SEED)]).to(run.device)
-    tradeoffs = torch.as_tensor(simplex_grid(robot.n_obj, partitions), dtype=torch.float32, device=run.device)
+                         sample_designs(n_designs - 1, robot.design_dim, seed=DIV_DESIGN_SEED)]).to(device)
+    tradeoffs = torch.as_tensor(simplex_grid(robot.n_obj, partitions), dtype=torch.float32, device=device)
     M, K, B = designs.shape[0], tradeoffs.shape[0], obs.shape[0]
-    params = run.actor.make_params(context_grid(designs, tradeoffs))  # context m * K + k
-    x = run.normalizer.normalize(obs)[None].expand(M * K, -1, -1)
-    loc, _ = run.actor.dist_params(params, x)
-    actions = distributions.mode(loc).view(M, K, B, -1)  # [M, K, B, A]
+    params = policies.generate(context_grid(designs, tradeoffs))  # context m * K + k
+    actions = policies.deterministic(params, obs[None].expand(M * K, -1, -1)).view(M, K, B, -1)  # [M, K, B, A]
     std = {"contexts": actions.flatten(0, 1).std(0, correction=0), "designs": actions.std(0, correction=0),
            "tradeoffs": actions.std(1, correction=0), "observations": actions.std(2, correction=0)}
     return {name: float(s.mean()) for name, s in std.items()}
@@ -133,13 +132,11 @@ def measure(trainer: Trainer, args: argparse.Namespace) -> dict[str, Any]:
     t0 = time.perf_counter()
     robot = trainer.robot
     front = trainer.fronts()
-    run = Run(trainer.run_dir, trainer.cfg, trainer.actor, trainer.critic, trainer.normalizer, trainer.iteration,
-              trainer.env_steps, robot.design_dim)
-    obs = fixed_observations(run, robot, args.obs_worlds, args.obs_steps, args.obs_every)
+    obs = fixed_observations(trainer.policy, robot, args.obs_worlds, args.obs_steps, args.obs_every)
     return {"iteration": trainer.iteration, "env_steps": trainer.env_steps,
             "hypervolume": front["hypervolume"], "spacing": front["spacing"],
             "front_returns": front["returns"].tolist(),
-            "diversity": behavioural_diversity(run, robot, obs, args.div_designs, args.div_partitions),
+            "diversity": behavioural_diversity(trainer.policy, robot, obs, args.div_designs, args.div_partitions),
             "observations": obs.shape[0], "measure_s": time.perf_counter() - t0}
 
 
@@ -159,7 +156,7 @@ def measure_trained(args: argparse.Namespace, run_dir: Path) -> dict[str, Any]:
     """The trained run, plus the quick evaluations its training logged (at the preset's sizes)."""
     trainer = Trainer.resume(run_dir, overrides=eval_overrides(args))
     logged = [[r["iteration"], r["eval/hypervolume"], r["eval/spacing"]]
-              for r in read_history(run_dir / "history.jsonl")[1]]
+              for r in RunDir(run_dir).history().evaluations("eval")]
     return {**measure(trainer, args), "training_wall_s": trainer.logger.wall_s,
             "logged_eval_iteration_hypervolume_spacing": logged}
 
@@ -168,7 +165,7 @@ def measure_trained(args: argparse.Namespace, run_dir: Path) -> dict[str, Any]:
 
 def finished(run_dir: Path, steps: int) -> bool:
     """Whether `run_dir` holds a checkpoint at `steps` env steps or more."""
-    path = run_dir / CHECKPOINT
+    path = RunDir(run_dir).checkpoint
     return path.exists() and load_checkpoint(path)["env_steps"] >= steps
 
 

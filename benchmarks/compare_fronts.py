@@ -19,35 +19,32 @@ from pathlib import Path
 
 import numpy as np
 
-from mocha_torch.plots import median_over_iterations, plot_front, read_history, read_jsonl
-from mocha_torch.runner.logger import SYSTEM_FILE
-from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
+from mocha_torch.plots import median_over_iterations, plot_front
+from mocha_torch.run_dir import RunDir
+from run_files import front_figures, labelled_run, pareto_file  # benchmarks/, the script's own directory
 
 
-def run_dir(text: str) -> tuple[str, Path]:
-    return labelled_run(text, ("history.jsonl", "pareto/front.json", "pareto/summary.json"),
+def run_dir(text: str) -> tuple[str, RunDir]:
+    return labelled_run(text, (lambda r: r.history_file, lambda r: r.pareto.front_json, lambda r: r.pareto.summary),
                         "train and run `mocha-torch pareto` first")
 
 
-def table_cells(label: str, path: Path, card: str) -> list[str]:
-    summary = json.loads((path / "pareto/summary.json").read_text())
-    train, _ = read_history(path / "history.jsonl")
+def table_cells(label: str, run: RunDir, card: str) -> list[str]:
+    saved = pareto_file(run)
+    train = run.history().iterations
     rate = median_over_iterations(train)
-    front = front_figures(summary)
-    cells = [label, summary["robot"], f"{front['hypervolume']:.4g}", f"{front['spacing']:.4g}",
+    front = front_figures(saved.summary)
+    cells = [label, saved.robot, f"{front['hypervolume']:.4g}", f"{front['spacing']:.4g}",
              f"{front['random_hypervolume']:.4g}", f"{train[-1]['env_steps']:.4g}",
-             f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", trained_on(path) or card]
-    if summary.get("leg_symmetry"):
-        cells.append(f"{summary['leg_symmetry']['share_within_10_percent']:.2f}")
+             f"{train[-1]['charts/wall_s']:.0f} s", f"{rate:.3g}", trained_on(run) or card]
+    if saved.leg_symmetry:
+        cells.append(f"{saved.leg_symmetry['share_within_10_percent']:.2f}")
     return cells
 
 
-def trained_on(path: Path) -> str:
-    """The devices the run's starts recorded (`system.jsonl`, written by runs since it existed)."""
-    system = path / SYSTEM_FILE
-    if not system.is_file():
-        return ""
-    return " + ".join(dict.fromkeys(row["device"] for row in read_jsonl(system)))
+def trained_on(run: RunDir) -> str:
+    """The devices the run's starts recorded (its system rows, written by runs since they existed)."""
+    return " + ".join(dict.fromkeys(row["device"] for row in run.system_rows()))
 
 
 def main() -> None:
@@ -58,15 +55,15 @@ def main() -> None:
     parser.add_argument("--title", default="")
     args = parser.parse_args()
     fronts, names = {}, None
-    for label, path in args.runs:
-        saved = json.loads((path / "pareto/front.json").read_text())
+    for label, run in args.runs:
+        saved = json.loads(run.pareto.front_json.read_text())
         if names is not None and saved["objectives"] != names:
-            parser.error(f"{path} has objectives {saved['objectives']}, the first run {names}: compare one robot")
+            parser.error(f"{run.path} has objectives {saved['objectives']}, the first run {names}: compare one robot")
         names = saved["objectives"]
         fronts[label] = np.array([[row[f"return_{o}"] for o in names] for row in saved["front"]])
     for written in plot_front(fronts, names, args.output, title=args.title):
         print(f"wrote {written}")
-    rows = [table_cells(label, path, args.card) for label, path in args.runs]
+    rows = [table_cells(label, run, args.card) for label, run in args.runs]
     header = ["run", "robot", "hypervolume", "spacing", "random search HV", "env steps", "train wall-clock",
               "env steps/s", "card", "designs with legs within 10%"][:max(map(len, rows))]
     for cells in [header, ["---"] * len(header), *rows]:

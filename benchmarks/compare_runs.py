@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from mocha_torch.plots import EVAL_KINDS, plot_run_comparison
+from mocha_torch.plots import plot_run_comparison
+from mocha_torch.run_dir import EVAL_KINDS, RunDir
 
 
 def history_file(text: str) -> tuple[str, Path]:
@@ -20,7 +21,7 @@ def history_file(text: str) -> tuple[str, Path]:
     if not sep or not label or not where:
         raise argparse.ArgumentTypeError(f"expected LABEL=RUN_DIR, got {text!r}")
     path = Path(where)
-    path = path / "history.jsonl" if path.is_dir() else path
+    path = RunDir(path).history_file if path.is_dir() else path
     if not path.is_file():
         raise argparse.ArgumentTypeError(f"{path} does not exist: give a run directory that holds history.jsonl")
     return label, path

@@ -24,45 +24,42 @@ import json
 from pathlib import Path
 
 from mocha_torch.cli import search_config
-from mocha_torch.plots import plot_front_curves, read_history
+from mocha_torch.plots import plot_front_curves
+from mocha_torch.run_dir import RunDir
 from mocha_torch.runner.run import load_run
 from mocha_torch.search.design_front import ParetoConfig, design_front
 from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
 
 RESULT_FILE = "front_over_training.json"
+"""This script's file in a run directory."""
 
 
-def run_arg(text: str) -> tuple[str, Path]:
+def run_arg(text: str) -> tuple[str, RunDir]:
     fix = "train it with `mocha-torch train ... --keep-checkpoints N` first"
-    label, path = labelled_run(text, ("history.jsonl",), fix)
-    if not checkpoints(path) and not (path / RESULT_FILE).is_file():
-        raise argparse.ArgumentTypeError(f"{path} holds no checkpoint and no {RESULT_FILE}: {fix}")
-    return label, path
+    label, run = labelled_run(text, (lambda r: r.history_file,), fix)
+    if not run.checkpoints() and not (run.path / RESULT_FILE).is_file():
+        raise argparse.ArgumentTypeError(f"{run.path} holds no checkpoint and no {RESULT_FILE}: {fix}")
+    return label, run
 
 
-def checkpoints(run_dir: Path) -> list[Path]:
-    """The kept checkpoints in training order, then the final one."""
-    return sorted(run_dir.glob("checkpoint_*.pt")) + [p for p in [run_dir / "checkpoint.pt"] if p.is_file()]
-
-
-def series(run_dir: Path, cfg: ParetoConfig, device: str | None) -> list[dict]:
+def series(run_dir: RunDir, cfg: ParetoConfig, device: str | None) -> list[dict]:
     """One row per distinct checkpoint (the final one is skipped where a kept one has its iteration)."""
-    file = run_dir / RESULT_FILE
+    file = run_dir.path / RESULT_FILE
     saved = json.loads(file.read_text()) if file.is_file() else {}
     options = json.loads(json.dumps(dataclasses.asdict(cfg)))  # as saved: tuples become lists
     rows = {r["iteration"]: r for r in saved.get("rows", [])} if saved.get("search") == options else {}
-    if not checkpoints(run_dir) and not rows:
-        raise ValueError(f"{file} holds another search ({saved.get('search')}) and {run_dir} no checkpoint to "
+    if not run_dir.checkpoints() and not rows:
+        raise ValueError(f"{file} holds another search ({saved.get('search')}) and {run_dir.path} no checkpoint to "
                          "search again: pass the options that file was made with")
-    wall = {r["iteration"]: r["charts/wall_s"] for r in read_history(run_dir / "history.jsonl")[0]}
-    for checkpoint in checkpoints(run_dir):
+    wall = {r["iteration"]: r["charts/wall_s"] for r in run_dir.history().iterations}
+    for checkpoint in run_dir.checkpoints():
         run = load_run(checkpoint, device=device)
         if run.iteration in rows:
             continue
-        summary = design_front(run, cfg, progress=lambda message: None)["summary"]
+        summary = design_front(run, cfg, progress=lambda message: None).summary
         rows[run.iteration] = {"checkpoint": checkpoint.name, "iteration": run.iteration, "env_steps": run.env_steps,
                                "wall_s": wall[run.iteration], **front_figures(summary)}
-        print(f"{run_dir} {checkpoint.name}: {run.env_steps:.4g} env steps, hypervolume "
+        print(f"{run_dir.path} {checkpoint.name}: {run.env_steps:.4g} env steps, hypervolume "
               f"{rows[run.iteration]['hypervolume']:.4g}, spacing {rows[run.iteration]['spacing']:.4g}", flush=True)
         file.write_text(json.dumps({"search": options, "rows": sorted(rows.values(), key=lambda r: r["iteration"])},
                                    indent=1))

@@ -21,24 +21,25 @@ import json
 import statistics
 from pathlib import Path
 
-from mocha_torch.plots import median_over_iterations, read_history
-from run_files import front_figures, labelled_run  # benchmarks/, the script's own directory
+from mocha_torch.plots import median_over_iterations
+from mocha_torch.run_dir import RunDir
+from run_files import front_figures, labelled_run, pareto_file  # benchmarks/, the script's own directory
 
 
-def run_arg(text: str) -> tuple[str, int, Path]:
+def run_arg(text: str) -> tuple[str, int, RunDir]:
     form = "MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0)"
-    key, path = labelled_run(text, ("history.jsonl", "pareto/summary.json"), "train, then run `mocha-torch pareto` "
-                             "first", form)
+    key, path = labelled_run(text, (lambda r: r.history_file, lambda r: r.pareto.summary),
+                             "train, then run `mocha-torch pareto` first", form)
     mode, colon, seed = key.partition(":")
     if not colon or not mode or not seed.isdigit():
         raise argparse.ArgumentTypeError(f"expected {form}, got {text!r}")
     return mode, int(seed), path
 
 
-def measure(path: Path) -> dict:
-    summary = json.loads((path / "pareto/summary.json").read_text())
-    train, evals = read_history(path / "history.jsonl")
-    return {**front_figures(summary), "env_steps": train[-1]["env_steps"],
+def measure(run: RunDir) -> dict:
+    history = run.history()
+    train, evals = history.iterations, history.evaluations("eval")
+    return {**front_figures(pareto_file(run).summary), "env_steps": train[-1]["env_steps"],
             "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
             "env_steps_per_s": median_over_iterations(train),
             "collect_s": median_over_iterations(train, "charts/collect_s"),

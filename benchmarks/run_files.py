@@ -4,24 +4,35 @@ figures of a Design Pareto search's summary (`mocha-torch pareto`'s summary.json
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+import json
+from typing import Callable
+
+from mocha_torch.run_dir import RunDir
+from mocha_torch.search.results import ParetoFile, ParetoSummary
 
 
-def labelled_run(text: str, needed: tuple[str, ...], fix: str, form: str = "LABEL=RUN_DIR") -> tuple[str, Path]:
-    """`LABEL=RUN_DIR` as (label, path), refused unless every file of `needed` is in RUN_DIR;
-    `fix` says what makes them."""
+def labelled_run(text: str, needed: tuple[Callable[[RunDir], object], ...], fix: str,
+                 form: str = "LABEL=RUN_DIR") -> tuple[str, RunDir]:
+    """`LABEL=RUN_DIR` as (label, run directory), refused unless each file `needed` names in it
+    (`lambda run: run.history_file`, ...) exists; `fix` says what makes them."""
     label, sep, where = text.partition("=")
     if not sep or not label or not where:
         raise argparse.ArgumentTypeError(f"expected {form}, got {text!r}")
-    path = Path(where)
-    for name in needed:
-        if not (path / name).is_file():
-            raise argparse.ArgumentTypeError(f"{path / name} does not exist: {fix}")
-    return label, path
+    run = RunDir(where)
+    for file in (name(run) for name in needed):
+        if not file.is_file():
+            raise argparse.ArgumentTypeError(f"{file} does not exist: {fix}")
+    return label, run
 
 
-def front_figures(summary: dict) -> dict[str, float]:
+def pareto_file(run: RunDir) -> ParetoFile:
+    """The run's pareto/summary.json."""
+    return ParetoFile.from_json(json.loads(run.pareto.summary.read_text()))
+
+
+def front_figures(summary: ParetoSummary) -> dict[str, float]:
     """The NSGA-III front's hypervolume and spacing and the random search's hypervolume (means
     over the search seeds) of a search summary."""
-    return {"hypervolume": summary["nsga3"]["hypervolume"]["mean"], "spacing": summary["nsga3"]["spacing"]["mean"],
-            "random_hypervolume": summary["random"]["hypervolume"]["mean"]}
+    sets = summary.design_pareto_set
+    return {"hypervolume": sets.nsga3.hypervolume.mean, "spacing": sets.nsga3.spacing.mean,
+            "random_hypervolume": sets.random.hypervolume.mean}

@@ -26,16 +26,15 @@ from pathlib import Path
 
 import torch
 
-from mocha_torch.plots import read_jsonl
+from mocha_torch.run_dir import RunDir
 from mocha_torch.runner.run import load_run
-from mocha_torch.runner.seeds import seed_runs
 
 MEMORY = ("health/host_rss_gib", "health/gpu_used_gib")
 RETURN = "charts/scalarised_return"
 
 
 def training_rows(run: Path) -> list[dict]:
-    return [r for r in read_jsonl(run / "history.jsonl") if "charts/env_steps_per_s" in r]
+    return RunDir(run).history().iterations
 
 
 def processes(rows: list[dict]) -> list[list[dict]]:
@@ -69,7 +68,7 @@ def checkpoint_figures(run: Path) -> list[dict]:
         try:
             loaded = load_run(file, device="cpu")
             n_obj = loaded.critic.n_obj
-            obs = torch.zeros(1, loaded.normalizer.mean.shape[-1])
+            obs = torch.zeros(1, loaded.policy.actor.obs_dim)
             action = loaded.policy([1 / n_obj] * n_obj, [0.5] * loaded.design_dim)(obs)
             out.append({"file": file.name, "iteration": loaded.iteration, "ok": bool(torch.isfinite(action).all())})
         except (ValueError, RuntimeError, OSError) as e:
@@ -79,7 +78,7 @@ def checkpoint_figures(run: Path) -> list[dict]:
 
 def run_figures(run: Path, growth_mib: float) -> dict:
     rows = training_rows(run)
-    config = json.loads((run / "config.json").read_text())
+    config = RunDir(run).config()
     return {"run": str(run), "iterations": rows[-1]["iteration"] if rows else 0,
             "env_steps": rows[-1]["env_steps"] if rows else 0, "wall_s": rows[-1]["charts/wall_s"] if rows else 0.0,
             "checkpoint_every": config["checkpoint_every"],
@@ -126,18 +125,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args(argv)
     def expand(paths: list[Path]) -> list[Path]:
-        return [r for path in paths for r in (seed_runs(path) or [path])]
+        return [r for path in paths for r in ([s.path for s in RunDir(path).seed_runs()] or [path])]
 
     runs, killed = expand(args.runs), expand(args.killed)
     for run in runs:
-        if not (run / "history.jsonl").is_file() or not (run / "config.json").is_file():
-            parser.error(f"{run} holds no history.jsonl and config.json: give the run directory of mocha-torch train")
+        files = RunDir(run).history_file, RunDir(run).config_file
+        if not all(file.is_file() for file in files):
+            parser.error(f"{run} holds no {files[0].name} and {files[1].name}: give the run directory of "
+                         f"mocha-torch train")
     figures = {"runs": [run_figures(run, args.growth_mib) for run in runs]}
     unkilled = [r for r in runs if r not in killed]
     for run in killed:
         if run not in runs:
             parser.error(f"--killed {run} is not among the runs given")
-        every = json.loads((run / "config.json").read_text())["checkpoint_every"]
+        every = RunDir(run).config()["checkpoint_every"]
         try:
             figures.setdefault("killed", {})[str(run)] = kill_figures(run, unkilled, every)
         except ValueError as e:

@@ -43,7 +43,7 @@ import mocha_torch as mt
 from mocha_torch.env import SimConfig
 from mocha_torch.networks import ARCHITECTURES
 from mocha_torch.cli import train_config
-from mocha_torch.runner.config import PRESETS
+from mocha_torch.runner.presets import PRESETS
 from mocha_torch.runner.options import to_options
 from mocha_torch.system import device_name, versions
 
@@ -190,8 +190,7 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
     and peak memory."""
     import tempfile
 
-    from mocha_torch.runner.seeds import side_by_side, start_seeds
-    from mocha_torch.runner.trainer import train_iterations
+    from mocha_torch.runner.seeds import side_by_side, start_seeds, train_iterations
 
     cfg = training_config(robot, preset, device, variant, list(options), worlds, arch)
     row, tag = {}, f"{arch}{suffix(variant)}"

@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from mocha_torch.plots import read_jsonl
+from mocha_torch.run_dir import RunDir
 
 
 def train(launcher: list[str], robot: str, steps: str, run_dir: Path, extra: list[str]) -> dict:
@@ -29,7 +29,7 @@ def train(launcher: list[str], robot: str, steps: str, run_dir: Path, extra: lis
     start = time.perf_counter()
     subprocess.run(command, check=True)
     wall = time.perf_counter() - start
-    return {"command": " ".join(command), "wall_s": wall, "rows": read_jsonl(run_dir / "history.jsonl")}
+    return {"command": " ".join(command), "wall_s": wall, "rows": RunDir(run_dir).history().iterations}
 
 
 def summary(result: dict, skip: int) -> dict:

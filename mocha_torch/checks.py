@@ -1,11 +1,18 @@
 """Checks shared by the config dataclasses and the commands: a `Literal` field holds one of its
-values, a count is positive, and every count and tuple of a search config is valid."""
+values, a count is positive, every count and tuple of a search config is valid; and the checks of a
+user's numbers: trade-offs on the simplex, designs in [0, 1], anything given as a tensor."""
 
 from __future__ import annotations
 
 import dataclasses
 import functools
 import typing
+
+import torch
+from torch import Tensor
+
+SIMPLEX_ATOL = 1e-5
+"""How far a trade-off's sum may stray from 1 and still count as on the simplex."""
 
 
 @functools.lru_cache(maxsize=None)
@@ -44,3 +51,57 @@ def check_search_fields(config) -> None:
             raise ValueError(f"{f.name} needs at least one value")
         for number in (v for v in (value if isinstance(value, tuple) else (value,)) if type(v) is int):
             check_count(f.name, number, 0 if f.name in ("seed", "seeds") else 1)
+
+
+def as_float_tensor(value, name: str, device) -> Tensor:
+    """`value` (a tensor, array or nested list of numbers) as a float32 tensor on `device`; a
+    TypeError naming `name` for anything else (text, None, ragged lists, a tensor without data)."""
+    try:
+        tensor = torch.as_tensor(value, device=device)
+    except (TypeError, ValueError, RuntimeError, NotImplementedError, OverflowError) as e:
+        raise TypeError(f"{name} must be numbers (a tensor, array or list of one shape); got "
+                        f"{type(value).__name__} ({str(e)[:100]})") from None
+    if tensor.is_complex():  # a cast would drop the imaginary part without a word
+        raise TypeError(f"{name} must be real numbers; got {tensor.dtype}")
+    return tensor.to(torch.float32)
+
+
+def _check_rows(x: Tensor, width: int | None, what: str, width_name: str, entry: str, allowed: str) -> None:
+    """Raise ``ValueError`` unless ``x [..., width]`` has the width and only finite entries."""
+    if x.dim() == 0 or (width is not None and x.shape[-1] != width):
+        raise ValueError(f"{what} have wrong width: expected shape [..., {width or width_name}], got "
+                         f"{tuple(x.shape)}; pass one {entry} in the last axis")
+    if not bool(torch.isfinite(x).all()):
+        raise ValueError(f"{what} contain NaN or inf; pass {allowed}")
+
+
+def check_tradeoffs(w: Tensor, n_obj: int | None = None) -> None:
+    """Raise ``ValueError`` unless ``w [..., n_obj]`` is finite and on the simplex.
+
+    Validates user input (it reads values back to the host); keep it out of hot paths.
+    """
+    _check_rows(w, n_obj, "trade-offs", "n_obj", "weight per objective", "finite weights on the simplex")
+    if bool((w < 0).any()):
+        raise ValueError(
+            f"trade-offs are off the simplex: negative entries (min {float(w.min()):.3g}); "
+            "clip at 0 and renormalise: w = w.clamp_min(0); w = w / w.sum(-1, keepdim=True)"
+        )
+    err = (w.double().sum(-1) - 1).abs()
+    if bool((err > SIMPLEX_ATOL).any()):
+        raise ValueError(
+            f"trade-offs are off the simplex: rows must sum to 1 within {SIMPLEX_ATOL:g}, "
+            f"worst is off by {float(err.max()):.3g}; renormalise: w = w / w.sum(-1, keepdim=True)"
+        )
+
+
+def check_designs(d: Tensor, design_dim: int | None = None) -> None:
+    """Raise ``ValueError`` unless ``d [..., design_dim]`` is finite and inside ``[0, 1]``.
+
+    Validates user input (it reads values back to the host); keep it out of hot paths.
+    """
+    _check_rows(d, design_dim, "designs", "design_dim", "coordinate per design dimension", "finite designs in [0, 1]")
+    if bool(((d < 0) | (d > 1)).any()):
+        raise ValueError(
+            f"designs lie outside [0, 1] (range {float(d.min()):.3g}..{float(d.max()):.3g}); "
+            "designs are normalised coordinates: rescale them to the unit box or d.clamp(0, 1)"
+        )

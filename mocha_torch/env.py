@@ -9,7 +9,7 @@ import torch
 
 from envs import get_robot
 from envs.parametric import ParametricRobot, StepContext
-from mocha_torch.algorithm.sampling import as_float_tensor
+from mocha_torch.checks import as_float_tensor
 from mocha_torch.sim.design_fields import compile_designs
 from mocha_torch.sim.simulator import BatchedSimulator
 

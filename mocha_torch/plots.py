@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mocha_torch.files import reading
+from mocha_torch.run_dir import EVAL_KINDS, ITERATION_KEY, History, RunDir
 
 
 def pyplot():
@@ -74,20 +75,7 @@ def plot_fixed_design_fronts(fronts: dict[str, np.ndarray], hypervolumes: dict[s
     return plot_front(labelled, objective_names, path, title="fixed-design fronts")
 
 
-def read_jsonl(path: Path) -> list[dict]:
-    """The rows of a JSON-lines file (a run's history.jsonl or system.jsonl)."""
-    import json
-
-    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
-
-
-def read_history(history_path: Path) -> tuple[list[dict], list[dict]]:
-    """A run's history.jsonl as (training rows, quick-evaluation rows)."""
-    rows = read_jsonl(history_path)
-    return [r for r in rows if "charts/env_steps_per_s" in r], [r for r in rows if "eval/hypervolume" in r]
-
-
-def median_over_iterations(train: list[dict], key: str = "charts/env_steps_per_s") -> float:
+def median_over_iterations(train: list[dict], key: str = ITERATION_KEY) -> float:
     """The median of a training-row metric, skipping the first two iterations (compilation,
     kernel loads and graph capture slow them) where there are more."""
     import statistics
@@ -112,17 +100,13 @@ def plot_front_curves(series: dict[str, list[dict]], path: Path, what: str) -> P
     return Path(path)
 
 
-EVAL_KINDS = {"eval": ("our evaluation front", "--eval-every"), "eval_mocha": ("MOCHA's evaluation front", "--mocha-eval-every")}
-"""History tag groups of the evaluation fronts: what each is, and the option that logs it."""
-
-
 def plot_run_comparison(histories: dict[str, Path], path: Path, kind: str = "eval") -> Path:
     """An evaluation front's (`kind`, one of `EVAL_KINDS`) hypervolume and spacing of several runs
     (their history.jsonl), against env steps and against training wall-clock."""
     what, option = EVAL_KINDS[kind]
     series = {}
     for label, history in histories.items():
-        evals = [r for r in read_jsonl(history) if f"{kind}/hypervolume" in r]
+        evals = History.read(history).evaluations(kind)
         if not evals:
             raise ValueError(f"{history} has no {what} rows: train with {option} N > 0")
         series[label] = [{"env_steps": r["env_steps"], "wall_s": r["charts/wall_s"],
@@ -130,17 +114,17 @@ def plot_run_comparison(histories: dict[str, Path], path: Path, kind: str = "eva
     return plot_front_curves(series, path, what)
 
 
-def plot_history(history_path: Path, path: Path) -> Path:
-    """Training curves from a run's history.jsonl: per-step rewards, and the hypervolume and
-    spacing of both evaluation fronts (ours, `eval/`, and MOCHA's, `eval_mocha/`), against env steps."""
-    with reading(history_path, "fix or delete it; the run's checkpoint does not need it"):
-        rows = read_jsonl(history_path)
-        train = [r for r in rows if "charts/env_steps_per_s" in r]
+def plot_history(run_dir: RunDir, path: Path) -> Path:
+    """Training curves from a run's history: per-step rewards, and the hypervolume and spacing of
+    both evaluation fronts (ours, `eval/`, and MOCHA's, `eval_mocha/`), against env steps."""
+    with reading(run_dir.history_file, "fix or delete it; the run's checkpoint does not need it"):
+        history = run_dir.history()
+        train = history.iterations
         steps = np.array([r["env_steps"] for r in train], dtype=np.float64)
         rewards = {key.removeprefix("charts/reward_per_step_"): np.array([r[key] for r in train], dtype=np.float64)
                    for key in sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})}
-        evals = {label: np.array([[r["env_steps"], r[f"{kind}/hypervolume"], r[f"{kind}/spacing"]] for r in rows
-                                  if f"{kind}/hypervolume" in r], dtype=np.float64).reshape(-1, 3)
+        evals = {label: np.array([[r["env_steps"], r[f"{kind}/hypervolume"], r[f"{kind}/spacing"]]
+                                  for r in history.evaluations(kind)], dtype=np.float64).reshape(-1, 3)
                  for kind, (label, _) in EVAL_KINDS.items()}
     plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(14, 3.8))

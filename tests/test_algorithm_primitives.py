@@ -5,8 +5,6 @@ import pytest
 import torch
 
 from mocha_torch.algorithm import (
-    check_designs,
-    check_tradeoffs,
     context_grid,
     normalize_groups,
     sample_designs,
@@ -15,6 +13,7 @@ from mocha_torch.algorithm import (
     world_contexts,
 )
 from mocha_torch.algorithm import vector_gae as trajectory_gae
+from mocha_torch.checks import check_designs, check_tradeoffs
 from mocha_torch.networks.normalizer import RunningMeanStd, merge_stats
 from references import brax_compute_gae, gae_scan
 

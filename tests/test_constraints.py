@@ -195,7 +195,7 @@ def test_an_infeasible_set_is_refused_before_any_rollout(monkeypatch) -> None:
 
     monkeypatch.setattr(design_front, "RunEvaluator", no_rollouts)
     monkeypatch.setattr(generalist, "RunEvaluator", no_rollouts)
-    run = SimpleNamespace(config=SimpleNamespace(robot="cheetah"))
+    run = SimpleNamespace(robot=CHEETAH)
     texts = ("bthigh >= 1.5", "bthigh + bshin <= 2", "mass <= 40")
     with pytest.raises(ValueError) as info:
         design_front.design_front(run, ParetoConfig(constraints=texts), progress=lambda _: None)

@@ -26,10 +26,11 @@ from mocha_torch.algorithm import sample_designs, sample_tradeoffs
 from mocha_torch.networks.normalizer import RunningMeanStd
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.networks import NetworkSizes, build_actor_critic
+from mocha_torch.policy import ContextPolicy
 from mocha_torch.runner import Trainer
 from mocha_torch.runner import distributed
 from mocha_torch.runner.checkpoint import load_checkpoint
-from mocha_torch.runner.config import build_config
+from mocha_torch.runner.options import build_config
 from mocha_torch.runner.distributed import Distributed, check_split, rank_seed
 from mocha_torch.runner.trainer import epoch_grid
 from toy_env import SMALL_RECIPE, ToyEnv, fake_rollout
@@ -106,7 +107,8 @@ NO_ENTROPY = PPOConfig(entropy_coef=0.0, minibatches=1, epochs=2, learning_rate=
 def make_algo(designs: int, reduce_gradients=None, arch: str = "mdh") -> MOPPO:
     torch.manual_seed(0)
     actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    return MOPPO(actor, critic, NO_ENTROPY, designs, K, C, "cpu", seed=0, reduce_gradients=reduce_gradients)
+    return MOPPO(ContextPolicy(actor, N_OBJ), critic, NO_ENTROPY, designs, K, C, "cpu", seed=0,
+                 reduce_gradients=reduce_gradients)
 
 
 def fixed_batch(arch: str) -> tuple[torch.Tensor, RolloutStorage]:
@@ -225,20 +227,18 @@ def run_speed(params: dict, cfg) -> float:
     actor.load_state_dict(params["actor"])
     normalizer = RunningMeanStd(2)
     normalizer.load_state_dict(params["normalizer"])
-    with torch.no_grad():
-        P = actor.make_params(torch.tensor([[1.0, 0.0, 1 / 3, 0.5]]))
-        env = ToyEnv(1)
-        env.set_designs(torch.tensor([[1 / 3, 0.5]]))
-        obs = env.reset()
-        for _ in range(env.episode_length - 1):
-            loc, _ = actor.dist_params(P, normalizer.normalize(obs)[None])
-            obs, *_ = env.step(torch.tanh(loc[0]))
+    policy = ContextPolicy(actor, 2, normalizer)([1.0, 0.0], [1 / 3, 0.5])
+    env = ToyEnv(1)
+    env.set_designs(torch.tensor([[1 / 3, 0.5]]))
+    obs = env.reset()
+    for _ in range(env.episode_length - 1):
+        obs, *_ = env.step(policy(obs))
     return env.x[0].item() / (env.episode_length - 1)
 
 
 def trainer_state(trainer: Trainer) -> dict:
-    return {"actor": trainer.actor.state_dict(), "critic": trainer.critic.state_dict(),
-            "normalizer": trainer.normalizer.state_dict(), "iteration": trainer.iteration}
+    return {"actor": trainer.policy.actor.state_dict(), "critic": trainer.critic.state_dict(),
+            "normalizer": trainer.policy.normalizer.state_dict(), "iteration": trainer.iteration}
 
 
 def _training_rank(dist: Distributed, out: Path) -> None:
@@ -285,8 +285,8 @@ def test_two_rank_training_learns_and_one_rank_resumes_it(ranks_out):
     resumed = Trainer.resume(run_dir, overrides={"steps": 2560 * 33}, env=ToyEnv(cfg.num_worlds))
     assert resumed.dist.world_size == 1 and resumed.iteration == 30
     for name, value in final[0]["actor"].items():
-        torch.testing.assert_close(resumed.actor.state_dict()[name], value, rtol=0, atol=0)
-    torch.testing.assert_close(resumed.normalizer.mean, final[0]["normalizer"]["mean"], rtol=0, atol=0)
+        torch.testing.assert_close(resumed.policy.actor.state_dict()[name], value, rtol=0, atol=0)
+    torch.testing.assert_close(resumed.policy.normalizer.mean, final[0]["normalizer"]["mean"], rtol=0, atol=0)
     resumed.run()
     assert resumed.iteration == 33
     assert run_speed(trainer_state(resumed), cfg) > 0.25

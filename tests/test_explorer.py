@@ -17,7 +17,7 @@ from test_search_end_to_end import GENERALIST_TINY, PARETO_TINY, STEPS_PER_ITERA
 
 from mocha_torch.cli import main
 from mocha_torch.runner import Trainer
-from mocha_torch.runner.config import build_config
+from mocha_torch.runner.options import build_config
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",

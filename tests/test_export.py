@@ -28,7 +28,9 @@ from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.export.policy import DeployedPolicy, onnx_actions, onnx_bytes, probe_observations
 from mocha_torch.networks import NetworkSizes, build_actor_critic
 from mocha_torch.networks.functional import layer_shapes, mlp_param_count
-from mocha_torch.runner.run import Run, pair_returns
+from mocha_torch.evaluation import pair_returns
+from mocha_torch.policy import ContextPolicy, TrainedPolicy
+from mocha_torch.run_dir import RunDir
 from test_sim_exactness import converged
 from tiny_run import W3, snapshot, tiny_config, train_tiny
 
@@ -46,7 +48,7 @@ def export(*argv: str) -> str:
 @pytest.fixture(scope="module")
 def cheetah_mdh(tiny_run_dir, tmp_path_factory):
     """A bundle of the tiny cheetah MDH run, from an entry of a saved front (`--from-set`)."""
-    from mocha_torch.search.design_front import design_columns
+    from mocha_torch.columns import design_columns
 
     tmp = tmp_path_factory.mktemp("cheetah-mdh")
     robot = get_robot("cheetah")
@@ -117,10 +119,10 @@ def test_a_paper_sized_base_network_exports_within_1e_5(tmp_path, clip):
     observations reach: the 104k-parameter base network as ONNX."""
     torch.manual_seed(0)
     config = dataclasses.replace(tiny_config(), network=NetworkSizes(head_init="random"))
-    actor, critic = build_actor_critic("mdh", 17, 6, 3, 6, config.network)
+    actor, _ = build_actor_critic("mdh", 17, 6, 3, 6, config.network)
     normalizer = RunningMeanStd(17, clip=clip)
     normalizer.update(torch.randn(1000, 17, dtype=torch.float64) * torch.linspace(0.1, 5, 17) + torch.randn(17))
-    run = Run(tmp_path, config, actor.eval(), critic.eval(), normalizer, 0, 0, 6)
+    run = TrainedPolicy(RunDir(tmp_path, get_robot("cheetah")), ContextPolicy(actor.eval(), 3, normalizer), 0, 0)
     policy = DeployedPolicy(run, [0.2, 0.3, 0.5], DESIGN)
     assert sum(p.numel() for p in policy.net.parameters()) == mlp_param_count(layer_shapes(17, (256, 256, 128), 6))
     obs = probe_observations(run, 512, seed=2)

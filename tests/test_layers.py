@@ -8,9 +8,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 MODULES = {".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): path
            for path in sorted([*ROOT.glob("mocha_torch/**/*.py"), *ROOT.glob("envs/**/*.py")])}
-LAYERS = [("envs",), ("sim",), ("checks", "extras", "files", "metrics", "plots", "system"), ("networks",),
-          ("algorithm",), ("env",), ("evaluation",), ("runner",), ("search",), ("render",),
-          ("explorer", "export", "gym"), ("cli", "__main__", "mocha_torch")]
+LAYERS = [("envs",), ("sim",), ("checks", "columns", "extras", "files", "metrics", "plots", "run_dir", "system"),
+          ("networks",), ("policy",), ("algorithm",), ("env",), ("evaluation",), ("search",), ("runner",),
+          ("render",), ("explorer", "export", "gym"), ("cli", "__main__", "mocha_torch")]
 """Lowest first, by package (`mocha_torch.runner.*`: runner; `envs.*`: envs; the package itself:
 mocha_torch): a module imports from its own layer and those before it."""
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}
@@ -45,3 +45,16 @@ def test_every_module_imports_only_from_its_layer_or_below():
 
 def test_no_import_cycle():
     graphlib.TopologicalSorter({module: set(imported(module)) for module in MODULES}).prepare()  # CycleError: which
+
+
+def test_the_searches_need_nothing_of_training():
+    """`search` works on a trained policy and its run directory: no module it imports, directly or
+    through others, is one of `runner`'s."""
+    seen, todo = set(), [m for m in MODULES if m.startswith("mocha_torch.search")]
+    while todo:
+        module = todo.pop()
+        if module not in seen:
+            seen.add(module)
+            todo.extend(imported(module))
+    reached = sorted(m for m in seen if m.startswith("mocha_torch.runner"))
+    assert not reached, f"search reaches {reached}"

@@ -22,6 +22,7 @@ from mocha_torch.algorithm import (
     to_contexts,
 )
 from mocha_torch.networks import ARCHITECTURES, NetworkSizes, build_actor_critic
+from mocha_torch.policy import ContextPolicy
 from references import brax_compute_gae, gae_scan
 from toy_env import fake_rollout
 
@@ -40,11 +41,16 @@ def ppo_cfg(**fields) -> PPOConfig:
     return PPOConfig(**{"minibatch_mode": "contexts", "minibatches": 4, **fields})
 
 
+def networks(arch: str, normalizer=None) -> tuple[ContextPolicy, object]:
+    """A tiny policy (with `normalizer`, default empty statistics) and critic of `arch`."""
+    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
+    return ContextPolicy(actor, N_OBJ, normalizer), critic
+
+
 def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0, **speed) -> MOPPO:
     """MOPPO over tiny networks, reproducibly initialised; ``speed``: its speed switches."""
     torch.manual_seed(init_seed)
-    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    return MOPPO(actor, critic, cfg or ppo_cfg(), M, K, C, "cpu", seed=seed, **speed)
+    return MOPPO(*networks(arch), cfg or ppo_cfg(), M, K, C, "cpu", seed=seed, **speed)
 
 
 def make_contexts() -> torch.Tensor:
@@ -132,9 +138,10 @@ def update_seen(algo: MOPPO, contexts: torch.Tensor) -> tuple[list, list]:
         obs[..., 0] = torch.arange(N, dtype=torch.float32)
         obs[..., 1] = torch.arange(T, dtype=torch.float32).unsqueeze(-1)
     seen_contexts, seen_obs = [], []
-    make_params, dist_params = algo.actor.make_params, algo.actor.dist_params
-    algo.actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
-    algo.actor.dist_params = lambda P, obs: seen_obs.append(obs) or dist_params(P, obs)
+    actor = algo.policy.actor
+    make_params, dist_params = actor.make_params, actor.dist_params
+    actor.make_params = lambda ctx: seen_contexts.append(ctx) or make_params(ctx)
+    actor.dist_params = lambda P, obs: seen_obs.append(obs) or dist_params(P, obs)
     algo.update(storage, contexts)
     return seen_contexts, seen_obs
 
@@ -172,8 +179,7 @@ def test_stratified_minibatches_hold_every_context_and_the_same_whole_trajectori
     L = 3  # T = 6: two unrolls of 3 steps, so 2 x C = 4 trajectories per context
     cfg = ppo_cfg(minibatch_mode="stratified", minibatches=2)
     torch.manual_seed(0)
-    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    algo = MOPPO(actor, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
+    algo = MOPPO(*networks(arch), cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
     contexts = make_contexts()
     seen_contexts, seen_obs = update_seen(algo, contexts)
     assert len(seen_obs) == cfg.epochs * cfg.minibatches
@@ -201,8 +207,7 @@ def test_weights_generated_once_per_rollout_and_once_per_minibatch(arch: str) ->
     algo = make_algo(arch, cfg)
     contexts = make_contexts()
     calls = {"actor": 0, "critic": 0}
-    for name in calls:
-        net = getattr(algo, name)
+    for name, net in (("actor", algo.policy.actor), ("critic", algo.critic)):
         original = net.make_params
 
         def counted(ctx: torch.Tensor, original=original, name=name):
@@ -216,7 +221,7 @@ def test_weights_generated_once_per_rollout_and_once_per_minibatch(arch: str) ->
     steps = cfg.epochs * cfg.minibatches
     assert calls == {"actor": 1 + steps, "critic": 1 + steps}
     with pytest.raises(RuntimeError, match="begin_rollout"):
-        algo.sample(storage.obs[0])
+        algo.act(storage.obs[0])
 
 
 # --- advantage normalisation -------------------------------------------------------------
@@ -286,9 +291,9 @@ def test_advantages_are_brax_gae_recomputed_in_every_minibatch(arch: str, monkey
     L = 3  # T = 6: two unrolls per world
     cfg = ppo_cfg(minibatch_mode="stratified", minibatches=2, learning_rate=1e-2, epochs=1)
     torch.manual_seed(0)
-    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
     normalizer = RunningMeanStd(OBS)
-    algo = MOPPO(actor, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L, normalizer=normalizer)
+    policy, critic = networks(arch, normalizer)
+    algo = MOPPO(policy, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
     contexts = make_contexts()
     storage = rollout(algo, contexts, seed=1)
     g = torch.Generator().manual_seed(5)
@@ -336,7 +341,7 @@ def test_update_mode_advantages_are_gae_of_the_rollout_values(arch: str) -> None
     contexts = make_contexts()
     storage = invalidate(rollout(make_algo(arch), contexts, seed=1), "nan")
     cfg = ppo_cfg(recompute="update", advantage="gae")
-    algo = MOPPO(*build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL), cfg, M, K, C, "cpu", trajectory_length=L)
+    algo = MOPPO(*networks(arch), cfg, M, K, C, "cpu", trajectory_length=L)
     valid = storage.valid
     raw = torch.zeros(T, N, N_OBJ)
     for n in range(N):
@@ -360,8 +365,7 @@ def test_update_mode_advantages_are_gae_of_the_rollout_values(arch: str) -> None
                     expected[g, c * T + t] = ((raw[t, n] - mean) / (std + 1e-8) * contexts[g, :N_OBJ]).sum()
     torch.testing.assert_close(algo.prepare(storage, contexts).advantages, expected)
     batch_cfg = ppo_cfg(recompute="update", advantage="gae", advantage_norm="batch")
-    algo = MOPPO(*build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL), batch_cfg, M, K, C, "cpu",
-                 trajectory_length=L)
+    algo = MOPPO(*networks(arch), batch_cfg, M, K, C, "cpu", trajectory_length=L)
     assert (algo.prepare(storage, contexts).advantages - expected).abs().max() > 1e-2
 
 
@@ -491,11 +495,12 @@ def test_sample_and_value_shapes(arch: str) -> None:
     algo = make_algo(arch)
     algo.begin_rollout(make_contexts())
     obs = torch.randn(N, OBS)
-    action, u, log_prob = algo.sample(obs)
-    value = algo.value(obs)
+    obs_n, action, u, log_prob = algo.act(obs)
+    value = algo.value(obs_n)
     assert action.shape == u.shape == (N, ACT) and log_prob.shape == (N,) and value.shape == (N, N_OBJ)
     torch.testing.assert_close(action, torch.tanh(u))
-    for step in (algo.sample, algo.value):
+    assert torch.equal(obs_n, algo.policy.normalize(obs))
+    for step in (algo.act, algo.value):
         with pytest.raises(ValueError, match="obs"):
             step(obs[:-1])
     # a whole rollout's values in one pass per context are each step's own values
@@ -509,9 +514,9 @@ def test_sample_and_value_shapes(arch: str) -> None:
         algo.rollout_values(obs)
     # noise drawn ahead (a rollout draws every step's first) acts exactly like sample's own draw
     state = algo.generator.get_state()
-    drawn = algo.sample(obs)
+    drawn = algo.act(obs)
     algo.generator.set_state(state)
-    ahead = algo.sample(obs, algo.action_noise())
+    ahead = algo.act(obs, algo.action_noise())
     assert all(torch.equal(a, b) for a, b in zip(drawn, ahead))
     with pytest.raises(ValueError, match="minibatches"):
         make_algo(arch, ppo_cfg(minibatches=3))

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocha_torch.plots import plot_gallery, plot_run_comparison, pyplot, read_history
+from mocha_torch.plots import plot_gallery, plot_run_comparison, pyplot
+from mocha_torch.run_dir import History
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -25,7 +26,8 @@ def write_history(path, hypervolumes):
 
 
 def test_history_splits_training_and_evaluation_rows(tmp_path):
-    train, evals = read_history(write_history(tmp_path / "h.jsonl", [1.0, 2.0]))
+    history = History.read(write_history(tmp_path / "h.jsonl", [1.0, 2.0]))
+    train, evals = history.iterations, history.evaluations("eval")
     assert [r["iteration"] for r in train] == [1, 2] and [r["eval/hypervolume"] for r in evals] == [1.0, 2.0]
 
 

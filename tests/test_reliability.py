@@ -40,7 +40,9 @@ from mocha_torch.runner import Trainer  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint  # noqa: E402
 from mocha_torch.env import SimConfig  # noqa: E402
 from mocha_torch.extras import MissingExtraError  # noqa: E402
-from mocha_torch.runner.config import SpeedConfig, build_config, flatten  # noqa: E402
+from mocha_torch.runner.config import SpeedConfig, flatten  # noqa: E402
+from mocha_torch.runner.migrations import current_names, saved_config  # noqa: E402
+from mocha_torch.runner.options import build_config  # noqa: E402
 from tiny_run import D6, TINY_OPTIONS, TINY_STEPS, W3, one_entry_front, snapshot, tiny_config  # noqa: E402
 from toy_env import SMALL_RECIPE, ToyEnv  # noqa: E402
 
@@ -123,8 +125,8 @@ CORRUPT: dict[str, tuple[str, Any, str, str]] = {
                 "is a torch file but not a mocha-torch checkpoint", "pass the checkpoint.pt of a mocha-torch run"),
     "tensor": ("torch.save of a tensor", _torch_bytes(torch.zeros(3)),
                "is a torch file but not a mocha-torch checkpoint", "pass the checkpoint.pt of a mocha-torch run"),
-    "future": ("format_version 2 (a newer mocha-torch)", _edited_checkpoint(lambda s: s.update(format_version=2)),
-               "has checkpoint format version 2, this mocha-torch reads version 1",
+    "future": ("format_version 3 (a newer mocha-torch)", _edited_checkpoint(lambda s: s.update(format_version=3)),
+               "has checkpoint format version 3, this mocha-torch reads versions 1 to 2",
                "use the mocha-torch version that wrote it"),
     "no-config": ("a checkpoint without its config", _edited_checkpoint(lambda s: s.pop("config")),
                   "without its training config", "resume from an earlier checkpoint_<iteration>.pt"),
@@ -134,7 +136,7 @@ CORRUPT: dict[str, tuple[str, Any, str, str]] = {
         float("nan"))), "is damaged: ppo.actor.encoder.0.weight holds NaN or inf", "or start a new run"),
     "bad-config": ("a config with speed.tf32 = 'x'",
                    _edited_checkpoint(lambda s: s["config"]["speed"].update(tf32="x")),
-                   "holds a training config that is not valid (config field 'speed.tf32' expects true or false",
+                   "holds a training config that is not valid (config field 'speed.tf32': 'x' is not true or false",
                    "resume from an earlier checkpoint_<iteration>.pt"),
 }
 """Checkpoints that `load_checkpoint` refuses."""
@@ -240,14 +242,14 @@ CASES: list[Case] = [
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1", "'ppo' is a group of fields, not a value",
         '{"ppo": {"gamma": ...}} or "ppo.gamma"', files={"c.json": '{"ppo": 0.2}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
-        "'designs' expects an integer (like 8), got 'many'",
-        "expects an integer", files={"c.json": '{"designs": "many"}'}),
+        "config field 'designs': 'many' is not a whole number",
+        "(like 8 or 3e8)", files={"c.json": '{"designs": "many"}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
-        "'designs' expects an integer (like 8), got 2.5",
-        "expects an integer", files={"c.json": '{"designs": 2.5}'}),
+        "config field 'designs': '2.5' is not a whole number",
+        "(like 8 or 3e8)", files={"c.json": '{"designs": 2.5}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
-        "'progress' expects true or false (like true), got 5",
-        "expects true or false", files={"c.json": '{"progress": 5}'}),
+        "config field 'progress': '5' is not true or false",
+        "is not true or false", files={"c.json": '{"progress": 5}'}),
     cli("config file", "train cheetah --config {tmp}/c.json", "exit 1",
         "the config file is for robot 'walker' but the command line asks for 'cheetah'",
         'drop "robot" from the file or train walker', files={"c.json": '{"robot": "walker"}'}),
@@ -725,17 +727,18 @@ def test_a_run_saved_with_the_old_speed_field_names_resumes(fx):
     old = {k: v for k, v in state["config"].items() if k != "speed"}
     old |= {"tf32": False, "bf16": False, "collect_cuda_graph": False, "collect_compile": False}
     old["ppo"] = {**old["ppo"], "cuda_graph": False, "compile": False, "fused_adam": True}
-    state["config"] = old
+    state["config"], state["format_version"] = old, 1  # the names of format version 1
     torch.save(state, run / "checkpoint.pt")
     (run / "config.json").write_text(json.dumps(old))
-    assert build_config(flatten(old)) == dataclasses.replace(new, speed=SpeedConfig(fused_adam=True))
+    assert saved_config(old, version=1) == dataclasses.replace(new, speed=SpeedConfig(fused_adam=True))
     iteration = state["iteration"]
     main(["train", "cheetah", "--resume", str(run), "--speed.fused-adam", "true",
           "--steps", str((iteration + 1) * TINY_STEPS), "--progress", "false"])
     assert load_checkpoint(run / "checkpoint.pt")["iteration"] == iteration + 1
     assert load_checkpoint(run / "checkpoint.pt")["config"]["speed"]["fused_adam"]
-    with pytest.raises(ValueError, match="'ppo.fused_adam' is the old name of 'speed.fused_adam'"):
-        build_config({**flatten(old), "speed.fused_adam": True})
+    for read in (lambda fields: saved_config(fields, version=1), current_names):  # a checkpoint's, a config file's
+        with pytest.raises(ValueError, match="'ppo.fused_adam' is the old name of 'speed.fused_adam'"):
+            read({**flatten(old), "speed.fused_adam": True})
 
 
 def test_resume_of_a_run_with_a_damaged_history_trains_and_warns(fx, capsys):
@@ -931,7 +934,7 @@ def assert_trainer_finite(trainer: Trainer) -> None:
     for state in trainer.ppo.optimizer.state_dict()["state"].values():
         for value in state.values():
             assert torch.isfinite(torch.as_tensor(value)).all()
-    for buffer in (trainer.normalizer.mean, trainer.normalizer.var, trainer.normalizer.count):
+    for buffer in (trainer.policy.normalizer.mean, trainer.policy.normalizer.var, trainer.policy.normalizer.count):
         assert torch.isfinite(buffer).all()
 
 
@@ -948,7 +951,7 @@ def test_diverged_worlds_never_reach_the_weights(tmp_path, fill):
     per_iteration = np.add.reduceat(env.diverged_per_step, np.arange(0, len(env.diverged_per_step), cfg.unroll))
     assert per_iteration.sum() > 0
     # the normaliser saw every valid transition and no diverged one
-    assert trainer.normalizer.count.item() == cfg.unroll * cfg.num_worlds * cfg.iterations - per_iteration.sum()
+    assert trainer.policy.normalizer.count.item() == cfg.unroll * cfg.num_worlds * cfg.iterations - per_iteration.sum()
     rows = [json.loads(line) for line in (tmp_path / "run" / "history.jsonl").read_text().splitlines()]
     assert [r["health/diverged_worlds"] for r in rows] == per_iteration.tolist()
 

@@ -14,7 +14,7 @@ from PIL import Image
 from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.env import MochaEnv
-from mocha_torch.runner.run import RunEvaluator
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.render import RenderSetupError
 from mocha_torch.render.design_sets import gallery_entries
 from mocha_torch.render.frames import design_stills, render_trajectory
@@ -22,7 +22,7 @@ from mocha_torch.render.gl import use_gl_backend
 from mocha_torch.render.trajectory import Trajectory, rollout_trajectory
 from mocha_torch.render.video import write_video
 from mocha_torch.runner.run import load_run
-from mocha_torch.search.design_front import design_columns
+from mocha_torch.columns import design_columns
 from test_search_end_to_end import run_dir  # noqa: F401 (the tiny trained cheetah run, a fixture)
 
 TRADEOFF, DESIGN = [0.2, 0.3, 0.5], [0.1, 0.9, 0.5, 0.2, 0.7, 0.4]
@@ -67,7 +67,7 @@ def test_trajectory_is_the_env_rollout_of_the_policy(run, trajectory):
 def test_a_finished_episode_ends_on_the_pose_that_finished_it(run, trajectory, monkeypatch):
     # An episode of 25 steps: the env restarts the world inside the 25th step.
     short = dataclasses.replace(get_robot("cheetah"), episode_length=25)
-    monkeypatch.setattr("mocha_torch.render.trajectory.get_robot", lambda name: short)
+    monkeypatch.setattr(run.dir, "robot", short)
     ended = rollout_trajectory(run, TRADEOFF, DESIGN, steps=40, seed=3)
     assert len(ended.qpos) == 26 and len(ended.rewards) == 25
     np.testing.assert_array_equal(ended.qpos, trajectory.qpos[:26])

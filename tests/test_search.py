@@ -274,7 +274,8 @@ def test_archive_front_is_the_non_dominated_set_of_every_evaluation() -> None:
 
 
 def test_search_seed_scores_both_fronts_and_the_summary_holds_them() -> None:
-    from mocha_torch.search.design_front import ParetoConfig, search_seed, summarize
+    from mocha_torch.search.design_front import ParetoConfig, search_seed
+    from mocha_torch.search.results import FrontMetrics, ParetoSummary
 
     class SphereReturns:  # a RunEvaluator stand-in: the synthetic problem, no rollouts
         robot = SimpleNamespace(n_obj=2, design_dim=_DESIGN_DIM, name="sphere")
@@ -284,15 +285,16 @@ def test_search_seed_scores_both_fronts_and_the_summary_holds_them() -> None:
 
     cfg = ParetoConfig(pop_size=16, generations=3, eval_points=10, seeds=(0,))
     seed = search_seed(SphereReturns(), cfg, 0, progress=lambda _: None)
-    returns = seed["archive"].returns
-    assert len(returns) == seed["evaluations"] == 48
+    returns = seed.archive.returns
+    assert len(returns) == seed.evaluations == 48
     brute = [i for i, r in enumerate(returns) if not np.any(np.all(returns >= r, axis=1) & np.any(returns > r, axis=1))]
-    assert archive_front(seed["archive"]).tolist() == brute
-    assert seed["archive_front"]["nsga3"] == front_metrics(returns)
-    assert seed["archive_front"]["random"] == front_metrics(seed["random_archive"].returns)
-    dps = seed["design_pareto_set"]["nsga3"]
-    assert len(dps["w_star"]) == 10 and dps["metrics"] == front_metrics(dps["returns"])
-    summary = summarize([seed])
+    assert archive_front(seed.archive).tolist() == brute
+    assert seed.archive_front.nsga3 == FrontMetrics(**front_metrics(returns))
+    assert seed.archive_front.random == FrontMetrics(**front_metrics(seed.random_archive.returns))
+    dps = seed.design_pareto_set.nsga3
+    assert len(dps.w_star) == 10 and dps.metrics == FrontMetrics(**front_metrics(dps.returns))
+    assert dps.tied_metrics == FrontMetrics(**front_metrics(dps.tied_returns))
+    summary = ParetoSummary.of([seed]).to_json()
     for front, methods in (("archive_front", ("nsga3", "random")), ("design_pareto_set", ("nsga3", "random", "tied"))):
         for method in methods:
             assert set(summary[front][method]) == {"hypervolume", "spacing", "size"}

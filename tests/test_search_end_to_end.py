@@ -16,7 +16,7 @@ import torch
 from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.runner import Trainer
-from mocha_torch.runner.config import build_config
+from mocha_torch.runner.options import build_config
 
 OBJECTIVES = list(get_robot("cheetah").objective_names)
 TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "eval_every": 0,
@@ -76,10 +76,10 @@ def test_pareto_hands_over_every_seed_but_the_last_as_it_finishes(run_dir):
     partials = []
     cfg = ParetoConfig(pop_size=8, generations=1, trials=1, eval_points=10, steps=10, seeds=(0, 1, 2))
     result = design_front(load_run(run_dir), cfg, progress=lambda _: None, on_seed=partials.append)
-    assert [[s["seed"] for s in p["seeds"]] for p in partials] == [[0], [0, 1]]
+    assert [[s.seed for s in p.seeds] for p in partials] == [[0], [0, 1]]
     for front in ("archive_front", "design_pareto_set"):
-        first = partials[0]["summary"][front]["nsga3"]["hypervolume"]["values"]
-        assert first == result["summary"][front]["nsga3"]["hypervolume"]["values"][:1]
+        first = getattr(partials[0].summary, front).nsga3.hypervolume.values
+        assert first == getattr(result.summary, front).nsga3.hypervolume.values[:1]
 
 
 @pytest.mark.skipif(torch.cuda.is_available(), reason="the cpu preset is the default only without a GPU")

@@ -38,7 +38,7 @@ def history(run_dir: Path) -> list[dict]:
 def assert_same_networks(a: Trainer, b: Trainer) -> None:
     for x, y in zip(a.ppo.params, b.ppo.params):
         torch.testing.assert_close(x, y, rtol=0, atol=0)
-    torch.testing.assert_close(a.normalizer.mean, b.normalizer.mean, rtol=0, atol=0)
+    torch.testing.assert_close(a.policy.normalizer.mean, b.policy.normalizer.mean, rtol=0, atol=0)
 
 
 def test_a_seed_trained_beside_another_is_its_lone_run(tmp_path):

@@ -8,7 +8,8 @@ import torch
 
 from mocha_torch.runner import Trainer, load_run
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint
-from mocha_torch.runner.config import build_config, resolve
+from mocha_torch.runner.options import build_config
+from mocha_torch.runner.presets import resolve
 from mocha_torch.runner.rollout import RolloutCollector
 from toy_env import SMALL_RECIPE, ToyEnv
 
@@ -59,7 +60,7 @@ def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
     # bf16 with a 32-unit embedding: with this toy's 16 units it learned at 1 of seeds 0 to 3
     # (at seed 0 every unit died), with 32 at all four (docs/performance.md).
     trainer = toy_trainer(tmp_path, arch=arch, steps=LEARNING_STEPS, **fast)
-    assert trainer.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
+    assert trainer.policy.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
     trainer.run()
     run = load_run(tmp_path / "run")
     design = [1 / 3, 0.5]  # top speed 0.5
@@ -82,7 +83,7 @@ def test_resumed_run_equals_uninterrupted_run(tmp_path):
     resumed.run()
     for a, b in zip(full.ppo.params, resumed.ppo.params):
         torch.testing.assert_close(a, b, rtol=0, atol=0)
-    torch.testing.assert_close(full.normalizer.mean, resumed.normalizer.mean, rtol=0, atol=0)
+    torch.testing.assert_close(full.policy.normalizer.mean, resumed.policy.normalizer.mean, rtol=0, atol=0)
     # each start records where it ran, so a run resumed on another machine names both
     starts = [json.loads(line) for line in (tmp_path / "b" / "run" / "system.jsonl").read_text().splitlines()]
     assert [row["iteration"] for row in starts] == [0, 4]
@@ -135,8 +136,8 @@ def test_the_defaults_are_mochas_recipe_and_presets_sit_below_files_and_options(
 def test_weights_are_generated_once_per_rollout(tmp_path, monkeypatch):
     trainer = toy_trainer(tmp_path, steps=2560)
     calls = []
-    original = trainer.actor.make_params
-    monkeypatch.setattr(trainer.actor, "make_params", lambda ctx: calls.append(ctx.shape[0]) or original(ctx))
+    original = trainer.policy.actor.make_params
+    monkeypatch.setattr(trainer.policy.actor, "make_params", lambda ctx: calls.append(ctx.shape[0]) or original(ctx))
     trainer.train_iteration()
     cfg = trainer.cfg
     G = cfg.designs * cfg.tradeoffs

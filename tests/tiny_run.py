@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mocha_torch.runner import Trainer
-from mocha_torch.runner.config import build_config
+from mocha_torch.runner.options import build_config
 from mocha_torch.runner.options import to_options
 from toy_env import SMALL_RECIPE
 
@@ -41,7 +41,7 @@ def train_tiny(path: Path, robot: str = "cheetah", **overrides) -> Path:
 def one_entry_front(robot_name: str = "cheetah") -> str:
     """A saved Design Pareto front (pareto/front.json) with one entry, the design 0.5 everywhere."""
     from envs import get_robot
-    from mocha_torch.search.design_front import design_columns
+    from mocha_torch.columns import design_columns
 
     robot = get_robot(robot_name)
     entry = design_columns(robot, np.full(robot.design_dim, 0.5)) | {f"w_tilde_{n}": 1 / robot.n_obj

@@ -84,8 +84,8 @@ def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim:
                  truncate: bool = False):
     """`T` steps of `algo` (an `MOPPO`) in a fake environment: obs follow the actions, rewards
     reward `a[:n_obj]`, a few random terminations and, with `truncate`, every third world
-    truncated half-way; a reset draws a fresh obs. The obs are stored as they are (normalised and
-    raw alike), with the rollout's values. Returns the filled `RolloutStorage`."""
+    truncated half-way; a reset draws a fresh obs. The obs are stored raw and as the policy
+    normalised them, with the rollout's values. Returns the filled `RolloutStorage`."""
     import torch.nn.functional as F
 
     from mocha_torch.algorithm import RolloutStorage
@@ -96,13 +96,13 @@ def fake_rollout(algo, contexts: torch.Tensor, T: int, obs_dim: int, action_dim:
     algo.begin_rollout(contexts)
     obs = torch.randn(N, obs_dim, generator=g)
     for t in range(T):
-        action, u, log_prob = algo.sample(obs)
+        obs_n, action, u, log_prob = algo.act(obs)
         next_obs = 0.9 * obs + F.pad(action, (0, obs_dim - action_dim)) + 0.1 * torch.randn(N, obs_dim, generator=g)
         rewards = action[:, :n_obj] + 0.1 * torch.randn(N, n_obj, generator=g)
         terminated = torch.rand(N, generator=g) < 0.05
         truncated = (torch.arange(N) % 3 == 0) & (t == T // 2) & truncate
-        storage.add(t, obs=obs, raw_obs=obs, final_obs=next_obs, u=u, log_prob=log_prob, values=algo.value(obs),
-                    rewards=rewards, next_values=algo.value(next_obs), terminated=terminated, truncated=truncated,
-                    valid=torch.ones(N, dtype=torch.bool))
+        storage.add(t, obs=obs_n, raw_obs=obs, final_obs=next_obs, u=u, log_prob=log_prob, values=algo.value(obs_n),
+                    rewards=rewards, next_values=algo.value(algo.policy.normalize(next_obs)), terminated=terminated,
+                    truncated=truncated, valid=torch.ones(N, dtype=torch.bool))
         obs = torch.where((terminated | truncated).unsqueeze(-1), torch.randn(N, obs_dim, generator=g), next_obs)
     return storage

@@ -7,9 +7,6 @@ from mocha_torch.algorithm.config import ADVANTAGE_NORMS, RECOMPUTES, PPOConfig
 from mocha_torch.algorithm.mo_ppo import MOPPO
 from mocha_torch.algorithm.normalization import normalize_groups, scalarize
 from mocha_torch.algorithm.sampling import (
-    SIMPLEX_ATOL,
-    check_designs,
-    check_tradeoffs,
     context_grid,
     sample_designs,
     sample_tradeoffs,
@@ -28,9 +25,6 @@ __all__ = [
     "PPOLoss",
     "RECOMPUTES",
     "RolloutStorage",
-    "SIMPLEX_ATOL",
-    "check_designs",
-    "check_tradeoffs",
     "context_grid",
     "explained_variance",
     "from_contexts",

@@ -19,20 +19,20 @@ from mocha_torch.algorithm.captured_step import GraphedStep, step_a_copy
 from mocha_torch.algorithm.config import PPOConfig
 from mocha_torch.algorithm.loss import METRICS, PPOLoss, explained_variance, ppo_loss
 from mocha_torch.algorithm.storage import RolloutStorage
-from mocha_torch.networks import Actor, Critic, distributions
-from mocha_torch.networks.normalizer import RunningMeanStd
+from mocha_torch.networks import Critic, distributions
+from mocha_torch.policy import ContextPolicy
+
 
 class MOPPO(RolloutActing):
-    """Multi-objective PPO for an actor-critic pair of either architecture: acting as
+    """Multi-objective PPO for a policy and critic of either architecture: acting as
     ``RolloutActing``, and the update.
 
     Owns one Adam optimiser over actor and critic parameters; its generator also draws the
     minibatch shuffles and entropy samples. ``state_dict`` holds networks, optimiser and
     generator together.
 
-    ``normalizer``: the running observation normaliser the collector acts with. With
-    ``cfg.recompute == "minibatch"`` the loss normalises the stored raw observations with it, as
-    it stands after the rollout's update (none: observations enter the networks as they are).
+    With ``cfg.recompute == "minibatch"`` the loss normalises the stored raw observations with the
+    policy's statistics as they stand after the rollout's update.
 
     ``reduce_gradients``, if given, is called with the parameters after every ``backward``
     and before the gradient-norm clip: data-parallel training passes the all-reduce that
@@ -47,7 +47,7 @@ class MOPPO(RolloutActing):
 
     def __init__(
         self,
-        actor: Actor,
+        policy: ContextPolicy,
         critic: Critic,
         cfg: PPOConfig,
         M: int,
@@ -58,16 +58,15 @@ class MOPPO(RolloutActing):
         reduce_gradients: Callable[[Sequence[Tensor]], None] | None = None,
         trajectory_length: int | None = None,
         *,
-        normalizer: RunningMeanStd | None = None,
         cuda_graph: bool = False,
         compile_loss: bool = False,
         fused_adam: bool = False,
     ) -> None:
-        super().__init__(actor, critic, M * K, C, device, seed)
-        self.cfg, self.normalizer, self.M, self.K = cfg, normalizer, M, K
+        super().__init__(policy, critic, M * K, C, device, seed)
+        self.cfg, self.M, self.K = cfg, M, K
         self.cuda_graph, self.fused_adam = cuda_graph, fused_adam
         self.reduce_gradients = reduce_gradients
-        self.params = [*actor.parameters(), *critic.parameters()]
+        self.params = [*policy.actor.parameters(), *critic.parameters()]
         if cuda_graph and (self.device.type != "cuda" or reduce_gradients is not None):
             raise ValueError("speed.update_cuda_graph needs one GPU: it is not available on the CPU or with "
                              "data-parallel training; leave it off there")
@@ -101,13 +100,13 @@ class MOPPO(RolloutActing):
         ``noise`` its ``N(0, 1)`` draw (``entropy_noise``).
         """
         recompute = self.cfg.recompute == "minibatch"
-        obs = self._normalize(mb.obs) if recompute else mb.obs
-        loc, scale = self.actor.dist_params(self.actor.make_params(mb.contexts), obs)
+        obs = self.policy.normalize(mb.obs) if recompute else mb.obs
+        loc, scale = self.policy.actor.dist_params(self.policy.generate(mb.contexts), obs)
         critic_params = self.critic.make_params(mb.contexts)
         values = self.critic.values(critic_params, obs)
         if recompute:
             with torch.no_grad():
-                next_values = self.critic.values(critic_params, self._normalize(mb.next_obs))
+                next_values = self.critic.values(critic_params, self.policy.normalize(mb.next_obs))
                 advantages, returns = self.advantages(mb, values.detach(), next_values)
         else:
             advantages, returns = mb.advantages, mb.returns
@@ -167,7 +166,7 @@ class MOPPO(RolloutActing):
     def state_dict(self) -> dict[str, Any]:
         """Actor, critic, optimiser (learning rate included) and generator state."""
         return {
-            "actor": self.actor.state_dict(),
+            "actor": self.policy.actor.state_dict(),
             "critic": self.critic.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "generator": self.generator.get_state(),
@@ -175,7 +174,7 @@ class MOPPO(RolloutActing):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore what :meth:`state_dict` saved; call ``begin_rollout`` before acting."""
-        self.actor.load_state_dict(state["actor"])
+        self.policy.actor.load_state_dict(state["actor"])
         self.critic.load_state_dict(state["critic"])
         # capturable and fused follow this run's config, not the saved run's: a graph needs Adam's
         # step count on the device, an eager step on the CPU wants it off.
@@ -186,8 +185,3 @@ class MOPPO(RolloutActing):
         self.generator.set_state(state["generator"])
         self._rollout_params = None
         self._graph = None  # it holds the optimiser's old state tensors
-
-    # --- helpers ---------------------------------------------------------------------------
-
-    def _normalize(self, obs: Tensor) -> Tensor:
-        return obs if self.normalizer is None else self.normalizer.normalize(obs)

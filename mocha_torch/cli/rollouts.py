@@ -37,7 +37,6 @@ def check_rollout_options(args) -> None:
 def run_and_pair(args):
     """The run and the (trade-off, design) that `render` and `export` take: --design and --tradeoff,
     or an entry of --from-set (its w~, unless --tradeoff is given). Names the run's device."""
-    from envs import get_robot
     from mocha_torch.render.design_sets import set_entry
     from mocha_torch.runner.run import load_run
 
@@ -53,7 +52,7 @@ def run_and_pair(args):
     run = load_run(args.run_dir, device=args.device)
     print(device_note(run.device), flush=True)
     if args.from_set:
-        design, w_tilde = set_entry(args.from_set, args.index, get_robot(run.config.robot))
+        design, w_tilde = set_entry(args.from_set, args.index, run.robot)
         tradeoff = w_tilde if tradeoff is None else tradeoff
         if tradeoff is None:
             raise SystemExit(f"error: the entries of {args.from_set} are designs without a trade-off; "

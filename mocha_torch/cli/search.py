@@ -47,7 +47,6 @@ def search_config(args, cls, options: list[str], preset: str | None = None, prog
 
 def search_run(args, cls, options: list[str], first_option: str):
     """The run of `pareto` / `generalist` and its search config, with the device and budget chosen printed."""
-    from envs import get_robot
     from mocha_torch.runner.run import load_run
     from mocha_torch.search.constraints import ConstraintSet
     from mocha_torch.search.presets import preset_name
@@ -58,7 +57,7 @@ def search_run(args, cls, options: list[str], first_option: str):
     run = load_run(args.run_dir, device=args.device)
     preset = preset_name(run.device)
     cfg = search_config(args, cls, options, preset)
-    ConstraintSet(get_robot(run.config.robot), cfg.constraints)  # refuses an unreadable one before it is printed
+    ConstraintSet(run.robot, cfg.constraints)  # refuses an unreadable one before it is printed
     print(f"{device_note(run.device)}; budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it",
           flush=True)
     return run, cfg
@@ -72,13 +71,13 @@ def cmd_pareto(args, options: list[str]) -> None:
     # Files are rewritten after every seed but the last, so a search stopped later keeps them.
     result = design_front(run, cfg, on_seed=lambda partial: write_pareto(run, partial, tensorboard=False))
     out = write_pareto(run, result)
-    front, dps = result["summary"]["archive_front"], result["summary"]["design_pareto_set"]
-    print(f"archive front (every evaluation): hypervolume {front['nsga3']['hypervolume']['mean']:.4g} "
-          f"(random search {front['random']['hypervolume']['mean']:.4g}), spacing "
-          f"{front['nsga3']['spacing']['mean']:.4g}, {front['nsga3']['size']['mean']:.0f} points; "
-          f"Design Pareto set (re-evaluated): hypervolume {dps['nsga3']['hypervolume']['mean']:.4g} (random search "
-          f"{dps['random']['hypervolume']['mean']:.4g}, tied w~=w* {dps['tied']['hypervolume']['mean']:.4g}), "
-          f"spacing {dps['nsga3']['spacing']['mean']:.4g}; files in {out}")
+    summary = result.summary
+    front, sets = summary.archive_front, summary.design_pareto_set
+    print(f"archive front (every evaluation): hypervolume {front.nsga3.hypervolume.mean:.4g} "
+          f"(random search {front.random.hypervolume.mean:.4g}), spacing {front.nsga3.spacing.mean:.4g}, "
+          f"{front.nsga3.size.mean:.0f} points; Design Pareto set (re-evaluated): hypervolume "
+          f"{sets.nsga3.hypervolume.mean:.4g} (random search {sets.random.hypervolume.mean:.4g}, tied w~=w* "
+          f"{sets.tied.hypervolume.mean:.4g}), spacing {sets.nsga3.spacing.mean:.4g}; files in {out}")
 
 
 def cmd_generalist(args, options: list[str]) -> None:
@@ -88,7 +87,7 @@ def cmd_generalist(args, options: list[str]) -> None:
     run, cfg = search_run(args, GeneralistConfig, options, "--batch")
     result = generalist(run, cfg)
     out = write_generalist(run, result)
-    hv = ", ".join(f"{k} {v:.4g}" for k, v in result["front_hypervolumes"].items())
-    print(f"fixed-design front hypervolumes: {hv}; TuRBO evaluated {len(result['designs'])} designs in "
-          f"{result['search_s']:.0f} s ({result['stopped']}); files in {out}")
+    hv = ", ".join(f"{k} {v:.4g}" for k, v in result.front_hypervolumes.items())
+    print(f"fixed-design front hypervolumes: {hv}; TuRBO evaluated {len(result.designs)} designs in "
+          f"{result.search_s:.0f} s ({result.stopped}); files in {out}")
 

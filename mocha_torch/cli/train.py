@@ -13,7 +13,7 @@ RESUME_OPTIONS = ("steps", "progress")
 
 
 def add_train_parsers(sub) -> None:
-    from mocha_torch.runner.config import PRESETS
+    from mocha_torch.runner.presets import PRESETS
 
     # no abbreviations: `--seed` is a config option, not short for `--seeds`
     train = sub.add_parser("train", help="train the MDH (or MDMLP) with MO-PPO", add_help=False, allow_abbrev=False,
@@ -40,14 +40,16 @@ def add_train_parsers(sub) -> None:
 
 def parse_train_options(default, options: list[str], prog: str):
     """`default` (a TrainConfig) with train's config options in `options` applied; an option under
-    a field's old name (`--tf32`, `--ppo.cuda-graph`: `config.RENAMED`) is refused with its new one."""
-    from mocha_torch.runner.config import RENAMED, TrainConfig
+    a field's old name (`--tf32`, `--ppo.cuda-graph`: `migrations.MIGRATIONS`) is refused with its new one."""
+    from mocha_torch.runner.config import TrainConfig
+    from mocha_torch.runner.migrations import renamed_fields
     from mocha_torch.runner.options import parse_options
 
+    renamed = renamed_fields()
     for option in options:
         old = option.split("=", 1)[0].removeprefix("--").replace("-", "_")
-        if option.startswith("--") and old in RENAMED:
-            raise SystemExit(f"error: {option.split('=', 1)[0]} is now --{RENAMED[old].replace('_', '-')} (the speed "
+        if option.startswith("--") and old in renamed:
+            raise SystemExit(f"error: {option.split('=', 1)[0]} is now --{renamed[old].replace('_', '-')} (the speed "
                              f"switches are one group, speed; docs/performance.md)")
     return parse_options(TrainConfig, default, options, prog=prog, hidden=("robot",),
                          description="Configuration (any field; defaults from the preset and the --config file).")
@@ -60,8 +62,8 @@ def train_config(robot: str, preset: str | None, config_file: str | None, option
     the options set."""
     import torch
 
-    from mocha_torch.runner.config import load_config_file, resolve
-    from mocha_torch.runner.options import given_fields
+    from mocha_torch.runner.options import given_fields, load_config_file
+    from mocha_torch.runner.presets import resolve
 
     file_overrides = load_config_file(config_file) if config_file else {}
     base = resolve(robot, preset, file_overrides, {}, torch.cuda.is_available())
@@ -85,8 +87,8 @@ def cmd_train(args: argparse.Namespace, options: list[str]) -> None:
 
 def _train(args: argparse.Namespace, options: list[str], dist) -> None:
     from envs.loader import run_label
-    from mocha_torch.runner.checkpoint import CHECKPOINT
-    from mocha_torch.runner.seeds import check_seeds, resume_seeds, seed_runs, start_seeds, train_seeds
+    from mocha_torch.run_dir import RunDir
+    from mocha_torch.runner.seeds import check_seeds, resume_seeds, start_seeds, train_seeds
     from mocha_torch.runner.trainer import Trainer
 
     if args.seeds is not None:
@@ -104,16 +106,17 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
         if ignored:
             raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
                              f"cannot be given with it (start a new run with --run-dir instead)")
-        runs = [] if (Path(args.resume) / CHECKPOINT).exists() else seed_runs(args.resume)
+        resumed = RunDir(args.resume)
+        runs = [] if resumed.checkpoint.exists() else resumed.seed_runs()
         several = bool(runs)
-        for run in runs or [Path(args.resume)]:
+        for run in runs or [resumed]:
             kept = _check_resumable(run, args, options)
             if dist.is_main:  # rank 0 alone writes the run directory
-                check_writable(run, "--resume")
+                check_writable(run.path, "--resume")
         trainers = resume_seeds(args.resume, kept) if several else [Trainer.resume(args.resume, kept, dist=dist)]
         if dist.is_main:
             for trainer in trainers:
-                print(f"resuming {trainer.run_dir} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
+                print(f"resuming {trainer.dir.path} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
     else:
         cfg, given = train_config(args.robot, args.preset, args.config, options)
         from_preset = "device" not in given  # a GPU device that no file or option asked for came from the preset
@@ -121,7 +124,7 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
                       else "use --device cpu")
         seeds = f"seeds{'-'.join(map(str, args.seeds))}" if args.seeds else f"seed{cfg.seed}"
         run_dir = Path(args.run_dir or f"runs/{run_label(cfg.robot)}-{cfg.arch}-{seeds}")
-        if (run_dir / CHECKPOINT).exists() or seed_runs(run_dir):
+        if RunDir(run_dir).checkpoint.exists() or RunDir(run_dir).seed_runs():
             raise SystemExit(f"error: {run_dir} already holds a run; continue it with --resume {run_dir} "
                              f"or choose another --run-dir")
         if dist.is_main:
@@ -140,7 +143,7 @@ def _preset_note(preset: str | None) -> str:
     logger names its device)."""
     import torch
 
-    from mocha_torch.runner.config import default_preset
+    from mocha_torch.runner.presets import default_preset
 
     if preset is not None:
         return f"preset {preset}"
@@ -148,28 +151,28 @@ def _preset_note(preset: str | None) -> str:
     return f"preset {default_preset(gpu)} (the default where torch sees {'a' if gpu else 'no'} GPU)"
 
 
-def _check_resumable(run: Path, args: argparse.Namespace, options: list[str]) -> dict:
+def _check_resumable(run, args: argparse.Namespace, options: list[str]) -> dict:
     """Refuse, before anything is built, a checkpoint that cannot be read, another robot's run,
     a changed option or a GPU run on a machine without one; return the `RESUME_OPTIONS` given."""
     import torch
 
-    from mocha_torch.runner.checkpoint import CHECKPOINT, load_checkpoint
-    from mocha_torch.runner.config import saved_config
+    from mocha_torch.runner.checkpoint import load_checkpoint
+    from mocha_torch.runner.migrations import saved_config
     from mocha_torch.runner.options import given_fields
 
-    config = load_checkpoint(run / CHECKPOINT)["config"]
+    config = load_checkpoint(run.checkpoint)["config"]
     saved = saved_config(config)
     given = given_fields(parse_train_options(saved, options, prog=f"mocha-torch train {args.robot} --resume"), saved)
     changed = [f"--{name.replace('_', '-')} {value} (the run has {was})"
                for name, (value, was) in given.items() if name not in RESUME_OPTIONS]
     if changed:
-        raise SystemExit(f"error: --resume continues {run} with its own config; only "
+        raise SystemExit(f"error: --resume continues {run.path} with its own config; only "
                          f"{', '.join('--' + k for k in RESUME_OPTIONS)} may change, not {'; '.join(changed)} "
                          f"(leave them out, give the run's own values, or start a new run with --run-dir)")
     if config["robot"] != args.robot:
-        raise SystemExit(f"error: {run} is a {config['robot']} run, not {args.robot}; "
+        raise SystemExit(f"error: {run.path} is a {config['robot']} run, not {args.robot}; "
                          f"resume it with mocha-torch train {config['robot']} --resume {args.resume}")
     if config["device"].startswith("cuda") and not torch.cuda.is_available():
-        raise SystemExit(f"error: {run} was trained on {config['device']} and torch sees no GPU here; "
+        raise SystemExit(f"error: {run.path} was trained on {config['device']} and torch sees no GPU here; "
                          f"resume it on a machine with a GPU (its random-generator states are CUDA ones)")
     return {name: value for name, (value, _) in given.items()}

@@ -61,17 +61,16 @@ def add_view_parsers(sub) -> None:
 
 
 def cmd_evaluate(args) -> None:
-    from envs import get_robot
-    from mocha_torch.runner.run import load_run, pair_returns
+    from mocha_torch.evaluation import pair_returns
+    from mocha_torch.runner.run import load_run
 
     design, tradeoff = parse_vector(args.design, "design"), parse_vector(args.tradeoff, "tradeoff")
     check_rollout_options(args)
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
     print(device_note(run.device), flush=True)
-    robot = get_robot(run.config.robot)
     mean, sem = pair_returns(run, tradeoff, design, args.trials, args.seed, args.steps)
-    for name, m, e in zip(robot.objective_names, mean, sem):
+    for name, m, e in zip(run.robot.objective_names, mean, sem):
         print(f"{name:>8}: {m:10.2f} +- {e:.2f} (standard error over {args.trials} rollouts)")
 
 
@@ -151,6 +150,7 @@ def cmd_explore(args) -> None:
     import time
 
     from mocha_torch.explorer import NoSearchError, build_page, serve
+    from mocha_torch.run_dir import RunDir
 
     if not 0 <= args.port < 65536:
         raise SystemExit(f"error: --port must be in 0..65535 (0: any free port), got {args.port}")
@@ -163,7 +163,7 @@ def cmd_explore(args) -> None:
                 raise SystemExit(f"error: cannot serve on 127.0.0.1:{args.port} ({e.strerror or e}); "
                                  f"choose another --port") from None
             return
-        output = Path(args.output or Path(args.run_dir) / "explorer.html")
+        output = Path(args.output or RunDir(args.run_dir).explorer_page)
         start = time.perf_counter()
         page = build_page(args.run_dir, pictures=not args.no_pictures)
     except (NoSearchError, RuntimeError) as e:

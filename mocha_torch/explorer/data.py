@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import csv
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -11,18 +12,19 @@ from pathlib import Path
 import numpy as np
 from torch.utils._pytree import tree_map
 
-from envs import get_robot
 from envs.builder import design_mjcf
 from envs.parametric import ParametricRobot
+from mocha_torch.columns import design_columns
 from mocha_torch.files import read_text, reading
-from mocha_torch.plots import EVAL_KINDS, read_jsonl
-from mocha_torch.search.design_front import design_columns
 from mocha_torch.metrics import non_dominated
+from mocha_torch.run_dir import EVAL_KINDS, ParetoFiles, RunDir
+from mocha_torch.search.results import GeneralistFile, ParetoFile
 
-SETS = (("front", "Design Pareto set (re-evaluated)", "front.csv"),
-        ("archive", "archive front (returns as the search saw them)", "archive_front.csv"),
-        ("random", "random search's archive front (the baseline at the same budget)", "random_front.csv"))
-"""The point sets of RUN_DIR/pareto/ the page plots: key, label, file (each optional but the first)."""
+SETS = (("front", "Design Pareto set (re-evaluated)", "front_csv"),
+        ("archive", "archive front (returns as the search saw them)", "archive_csv"),
+        ("random", "random search's archive front (the baseline at the same budget)", "random_csv"))
+"""The point sets of RUN_DIR/pareto/ the page plots: key, label, file (`ParetoFiles`; each optional
+but the first)."""
 PICTURED = ("front",)
 """The sets whose designs get a picture (with the generalist's): an archive front may hold thousands."""
 PER_STEP_UNITS = {"run": "forward speed, m/s", "energy": "-3e-5 x squared joint torques, N^2 m^2", "height": "10 (z + 0.2 m)"}
@@ -60,24 +62,22 @@ def _read_csv(path: Path) -> list[dict[str, float | str]]:
         return [{k: _number(v) for k, v in row.items()} for row in csv.DictReader(f)]
 
 
-def check_run(run_dir: Path) -> tuple[dict, ParametricRobot]:
-    """The run's config and robot; `NoSearchError` if it is not a run, or has not been searched yet."""
-    run_dir = Path(run_dir)
-    if not (run_dir / "config.json").is_file():
-        raise NoSearchError(f"{run_dir} is not a trained run (it has no config.json). Train one first with "
-                            f"`mocha-torch train ROBOT --run-dir {run_dir}`, search it with "
-                            f"`mocha-torch pareto {run_dir}`, then run `mocha-torch explore {run_dir}` again.")
-    with reading(run_dir / "config.json", f"`mocha-torch train ROBOT --resume {run_dir}` writes it again from "
-                                          f"checkpoint.pt"):
-        config = json.loads(read_text(run_dir / "config.json"))
-        robot = get_robot(config["robot"])
-    if not (run_dir / "pareto" / SETS[0][2]).is_file():
+def check_run(run_dir: RunDir) -> dict:
+    """The run's config (its robot read); `NoSearchError` if it is not a run, or has not been searched yet."""
+    where = run_dir.path
+    if not run_dir.config_file.is_file():
+        raise NoSearchError(f"{where} is not a trained run (it has no {run_dir.config_file.name}). Train one first "
+                            f"with `mocha-torch train ROBOT --run-dir {where}`, search it with "
+                            f"`mocha-torch pareto {where}`, then run `mocha-torch explore {where}` again.")
+    config = run_dir.config()
+    run_dir.robot  # noqa: B018: an unknown robot is refused here
+    if not run_dir.pareto.front_csv.is_file():
         raise NoSearchError(
-            f"{run_dir} has no Design Pareto front yet ({run_dir / 'pareto' / SETS[0][2]} is missing): the explorer "
+            f"{where} has no Design Pareto front yet ({run_dir.pareto.front_csv} is missing): the explorer "
             f"shows the results of a search of the trained run, so search it first with `mocha-torch pareto "
-            f"{run_dir}` (and, for the generalist's and specialists' fronts, `mocha-torch generalist {run_dir}`), "
-            f"then run `mocha-torch explore {run_dir}` again. Nothing was written.")
-    return config, robot
+            f"{where}` (and, for the generalist's and specialists' fronts, `mocha-torch generalist {where}`), "
+            f"then run `mocha-torch explore {where}` again. Nothing was written.")
+    return config
 
 
 class Designs:
@@ -119,43 +119,45 @@ def _points(rows: list[dict], set_key: str, robot: ParametricRobot, designs: Des
     return points
 
 
-def _search_summary(pareto: Path) -> dict | None:
-    path = pareto / "summary.json"
-    if not path.is_file():
-        return None
-    with reading(path, SEARCH_AGAIN):
-        s = json.loads(read_text(path))
-        mean = {front: {m: {k: s[front][m][k]["mean"] for k in ("hypervolume", "size")} for m in s[front]
-                        if isinstance(s[front][m], dict) and "hypervolume" in s[front][m]}
-                for front in ("archive_front", "design_pareto_set") if front in s}
-        return {"means": mean, "config": s.get("config", {}), "best_seed": s.get("best_seed"),
-                "constraints": s.get("constraints", [])}
+def _means(methods) -> dict:
+    """`{method: {hypervolume, size}}` (their means over the seeds) of a front's methods the file holds."""
+    held = {f.name: getattr(methods, f.name) for f in dataclasses.fields(methods)}
+    return {name: {k: getattr(spreads, k).mean for k in ("hypervolume", "size") if getattr(spreads, k) is not None}
+            for name, spreads in held.items() if spreads is not None}
 
 
-def _generalist(run_dir: Path, robot: ParametricRobot, designs: Designs) -> dict | None:
-    path = run_dir / "generalist" / "generalist.json"
-    if not path.is_file():
+def _search_summary(files: ParetoFiles) -> dict | None:
+    if not files.summary.is_file():
         return None
-    figures = sorted((run_dir / "generalist").glob("fronts*.png"), key=lambda p: (p.name != "fronts.png", p.name))
-    with reading(path, f"run `mocha-torch generalist {run_dir}` again"):
-        g = json.loads(read_text(path))
-        return {"stopped": g.get("stopped"), "evaluated": g.get("evaluated"),
+    with reading(files.summary, SEARCH_AGAIN):
+        s = ParetoFile.from_json(json.loads(read_text(files.summary)))
+        fronts = {"archive_front": s.summary.archive_front, "design_pareto_set": s.summary.design_pareto_set}
+        return {"means": {name: _means(methods) for name, methods in fronts.items() if methods is not None},
+                "config": s.config, "best_seed": s.best_seed, "constraints": s.constraints}
+
+
+def _generalist(run_dir: RunDir, designs: Designs) -> dict | None:
+    files, names = run_dir.generalist, run_dir.robot.design_names
+    if not files.summary.is_file():
+        return None
+    with reading(files.summary, f"run `mocha-torch generalist {run_dir.path}` again"):
+        g = GeneralistFile.from_json(json.loads(read_text(files.summary)))
+        return {"stopped": g.stopped, "evaluated": g.evaluated,
                 "designs": [{"label": e["label"], "hypervolume": e["hypervolume"],
-                             "design": designs.add([e[f"d_{n}"] for n in robot.design_names])} for e in g["designs"]],
-                "figures": [data_url(p.read_bytes(), "image/png") for p in figures]}
+                             "design": designs.add([e[f"d_{n}"] for n in names])} for e in g.designs],
+                "figures": [data_url(p.read_bytes(), "image/png") for p in files.figures()]}
 
 
-def _history(run_dir: Path) -> dict | None:
-    path = run_dir / "history.jsonl"
-    if not path.is_file():
+def _history(run_dir: RunDir) -> dict | None:
+    if not run_dir.history_file.is_file():
         return None
-    with reading(path, "delete it (the page then has no training curves)"):
-        rows = read_jsonl(path)
-        train = [r for r in rows if "charts/env_steps_per_s" in r]
+    with reading(run_dir.history_file, "delete it (the page then has no training curves)"):
+        history = run_dir.history()
+        train = history.iterations
         rewards = sorted({k for r in train for k in r if k.startswith("charts/reward_per_step_")})
         evals = {}
         for kind, (label, _) in EVAL_KINDS.items():
-            kept = [r for r in rows if f"{kind}/hypervolume" in r]
+            kept = history.evaluations(kind)
             evals[kind] = {"label": label, "env_steps": [r["env_steps"] for r in kept],
                            "hypervolume": [r[f"{kind}/hypervolume"] for r in kept]}
         return {"env_steps": [r["env_steps"] for r in train],
@@ -166,24 +168,25 @@ def _history(run_dir: Path) -> dict | None:
 
 def explorer_data(run_dir: str | Path) -> dict:
     """Everything the page shows (pictures left empty: `pictures.add_pictures` fills them)."""
-    run_dir = Path(run_dir)
-    config, robot = check_run(run_dir)
-    pareto = run_dir / "pareto"
+    run_dir = RunDir(run_dir)
+    config = check_run(run_dir)
+    robot, pareto = run_dir.robot, run_dir.pareto
     designs = Designs(robot)
     arch = "MDH" if config.get("arch") == "mdh" else "MDMLP"
     sets, points = {}, []
     for key, label, name in SETS:
-        if (pareto / name).is_file():
-            with reading(pareto / name, SEARCH_AGAIN):
-                rows = _read_csv(pareto / name)
+        file = getattr(pareto, name)
+        if file.is_file():
+            with reading(file, SEARCH_AGAIN):
+                rows = _read_csv(file)
                 points += _points(rows, key, robot, designs, len(points))
             method = "" if key == "random" else f"{arch} + NSGA-III "
-            sets[key] = {"label": f"{method}{label}", "file": f"pareto/{name}", "size": len(rows)}
+            sets[key] = {"label": f"{method}{label}", "file": str(file.relative_to(run_dir.path)), "size": len(rows)}
     names = robot.objective_names
     return _finite({
-        "robot": robot.name, "arch": arch, "run_dir": str(run_dir), "env_steps": config.get("steps"),
+        "robot": robot.name, "arch": arch, "run_dir": str(run_dir.path), "env_steps": config.get("steps"),
         "objectives": list(names), "links": list(robot.design_names),
         "axis_labels": [f"{n} return (sum of {PER_STEP_UNITS.get(n, 'its reward')})" for n in names],
         "sets": sets, "points": points, "summary": _search_summary(pareto),
-        "generalist": _generalist(run_dir, robot, designs), "history": _history(run_dir),
+        "generalist": _generalist(run_dir, designs), "history": _history(run_dir),
         "designs": designs.entries, "pictures_note": ""})

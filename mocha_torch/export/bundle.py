@@ -11,13 +11,13 @@ import mujoco
 import numpy as np
 import torch
 
-from envs import get_robot
 from envs.builder import check_design, design_mjcf
+from mocha_torch.columns import design_columns
 from mocha_torch.env import QVEL_OBS_CLIP
 from mocha_torch.export.policy import (ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes,
                                        probe_observations)
-from mocha_torch.runner.run import Run, pair_returns
-from mocha_torch.search.design_front import design_columns
+from mocha_torch.evaluation import pair_returns
+from mocha_torch.policy import TrainedPolicy
 from mocha_torch.system import versions
 
 FILES = ("robot.xml", "policy.onnx", "bundle.json")
@@ -51,7 +51,7 @@ def observation_layout(model: mujoco.MjModel) -> list[str]:
             + [f"qvel[{i}] {n}, clipped to +-{QVEL_OBS_CLIP:g}" for i, n in enumerate(qvel)])
 
 
-def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 16, seed: int = 0,
+def export_bundle(run: TrainedPolicy, tradeoff, design, folder: str | Path, trials: int = 16, seed: int = 0,
                   steps: int | None = None, source: dict | None = None) -> dict:
     """Write robot.xml, policy.onnx and bundle.json of `H(w~, d)` into `folder`; return bundle.json's
     content. Nothing is written unless ONNX Runtime's actions match mocha-torch's (`ONNX_TOLERANCE`)."""
@@ -59,11 +59,11 @@ def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 
     import onnxruntime
 
     folder = check_folder(folder)
-    robot = get_robot(run.config.robot)
+    robot = run.robot
     policy = DeployedPolicy(run, tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
     design = check_design(robot, design)
     tradeoff = np.asarray(tradeoff, dtype=np.float64)
-    model_bytes = onnx_bytes(policy, run.normalizer.mean.shape[0])
+    model_bytes = onnx_bytes(policy, run.policy.actor.obs_dim)
     probe = probe_observations(run)
     with torch.no_grad():
         expected = policy(torch.as_tensor(probe)).numpy()
@@ -76,7 +76,7 @@ def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 
     model = mujoco.MjModel.from_xml_string(mjcf)
     names = robot.objective_names
     bundle = {
-        "robot": robot.name, "arch": run.config.arch, "objectives": list(names),
+        "robot": robot.name, "arch": run.arch, "objectives": list(names),
         "tradeoff": dict(zip(names, tradeoff.tolist())), "design": design_columns(robot, design),
         "observation": {"input": OBS_INPUT, "size": int(probe.shape[1]), "dtype": "float32",
                         "layout": observation_layout(model)},

@@ -14,34 +14,36 @@ import numpy as np
 import torch
 from torch import nn
 
-from envs import get_robot
-from mocha_torch.runner.run import Run
+from mocha_torch.networks import distributions
+from mocha_torch.networks.normalizer import apply_affine
+from mocha_torch.policy import TrainedPolicy
 
 OBS_INPUT, ACTION_OUTPUT = "obs", "action"
 """The names of policy.onnx's input (raw observations `[B, obs_dim]`) and output (controls `[B, A]`)."""
 
 
 class DeployedPolicy(nn.Module):
-    """`H(w, d)` on its own: raw observations `[B, obs_dim]` -> the deterministic action `[B, A]`.
+    """`H(w, d)` on its own: raw observations `[B, obs_dim]` -> the deterministic action `[B, A]`,
+    `ContextPolicy.deterministic` of one context as plain layers, with the robot's action transform
+    applied (what the motors receive).
 
-    The observation normaliser's statistics are constants, the action is `tanh(loc)` with the
-    robot's action transform applied (what the motors receive). For the MDH `net` is the base
-    network that the hypernetwork generated for `(w, d)`; for the MDMLP the whole MLP, with the
-    context `[w, d]` a constant input beside the observation. The output layer keeps only the
-    rows of `loc` (the Gaussian's scale is not needed to act)."""
+    The observation normaliser's statistics are constants. For the MDH `net` is the base network
+    that the hypernetwork generated for `(w, d)`; for the MDMLP the whole MLP, with the context
+    `[w, d]` a constant input beside the observation. The output layer keeps only the rows of
+    `loc` (the Gaussian's scale is not needed to act)."""
 
-    def __init__(self, run: Run, tradeoff, design):
+    def __init__(self, run: TrainedPolicy, tradeoff, design):
         super().__init__()
         policy = run.policy(tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
-        normalizer = run.normalizer
+        normalizer, actor = run.policy.normalizer, run.policy.actor
         mean, inv_std = normalizer.affine(torch.float32)  # as normalize computes them: bitwise its results
         self.register_buffer("mean", mean.cpu())
         self.register_buffer("inv_std", inv_std.cpu())
         self.clip = normalizer.clip
-        self.action_dim = run.actor.action_dim
-        self.action_transform = get_robot(run.config.robot).action_transform
-        if run.config.arch == "mlp":
-            layers = list(copy.deepcopy(run.actor.net))
+        self.action_dim = actor.action_dim
+        self.action_transform = run.robot.action_transform
+        if run.arch == "mlp":
+            layers = list(copy.deepcopy(actor.net))
             self.register_buffer("context", policy.params.float().cpu())  # [1, n_obj + design_dim]
         else:
             layers = base_layers(policy.params)
@@ -50,12 +52,10 @@ class DeployedPolicy(nn.Module):
         self.net = nn.Sequential(*layers).float().cpu().eval()
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = (obs - self.mean) * self.inv_std
-        if self.clip > 0:
-            x = x.clamp(-self.clip, self.clip)
+        x = apply_affine(obs, self.mean, self.inv_std, self.clip)
         if self.context is not None:
             x = torch.cat([x, self.context.expand(obs.shape[0], -1)], dim=-1)
-        return self.action_transform(torch.tanh(self.net(x)))
+        return self.action_transform(distributions.mode(self.net(x)))
 
 
 def base_layers(params) -> list[nn.Module]:
@@ -114,9 +114,10 @@ def onnx_actions(model: bytes, obs: np.ndarray) -> np.ndarray:
     return session.run([ACTION_OUTPUT], {OBS_INPUT: np.asarray(obs, dtype=np.float32)})[0]
 
 
-def probe_observations(run: Run, count: int = 256, seed: int = 0) -> np.ndarray:
+def probe_observations(run: TrainedPolicy, count: int = 256, seed: int = 0) -> np.ndarray:
     """`count` observations `[count, obs_dim]` spread as the run saw them (its normaliser's mean and
     standard deviation, out to 4 deviations, into the clipped range)."""
     rng = np.random.default_rng(seed)
-    mean, std = (t.double().cpu().numpy() for t in (run.normalizer.mean, run.normalizer.var.sqrt()))
+    normalizer = run.policy.normalizer
+    mean, std = (t.double().cpu().numpy() for t in (normalizer.mean, normalizer.var.sqrt()))
     return (mean + std * rng.uniform(-4, 4, (count, len(mean)))).astype(np.float32)

@@ -15,8 +15,7 @@ from gymnasium.vector.utils import batch_space  # noqa: E402
 
 from envs import get_robot  # noqa: E402
 from envs.builder import check_design  # noqa: E402
-from mocha_torch.algorithm.sampling import as_float_tensor  # noqa: E402
-from mocha_torch.checks import check_count  # noqa: E402
+from mocha_torch.checks import as_float_tensor, check_count  # noqa: E402
 from mocha_torch.env import MochaEnv, SimConfig  # noqa: E402
 from mocha_torch.gym.env import env_metadata, world_spaces  # noqa: E402
 

@@ -85,6 +85,8 @@ class Hypernetwork(nn.Module):
 
     hidden_dtype: torch.dtype = torch.float32
     """Precision of the base network's hidden layers (``build_actor_critic``'s ``hidden_dtype``)."""
+    context_norm = None
+    """The MDH's context enters raw: no context statistics (the MDMLP keeps some, ``ContextMLP``)."""
 
     def __init__(
         self,

@@ -95,6 +95,11 @@ class RunningMeanStd(nn.Module):
 
     def normalize(self, x: Tensor) -> Tensor:
         """Normalise ``x [..., D]`` with the current statistics, in ``x``'s dtype."""
-        mean, inv_std = self.affine(x.dtype)
-        out = (x - mean) * inv_std
-        return out.clamp(-self.clip, self.clip) if self.clip > 0 else out
+        return apply_affine(x, *self.affine(x.dtype), self.clip)
+
+
+def apply_affine(x: Tensor, mean: Tensor, inv_std: Tensor, clip: float) -> Tensor:
+    """``(x - mean) * inv_std``, clipped to ``[-clip, clip]`` if ``clip`` is positive: ``normalize``
+    with its statistics as constants (``RunningMeanStd.affine``), as an exported policy holds them."""
+    out = (x - mean) * inv_std
+    return out.clamp(-clip, clip) if clip > 0 else out

@@ -12,7 +12,7 @@ import torch
 
 from envs import ROBOTS, get_robot
 from envs.parametric import ParametricRobot
-from mocha_torch.algorithm.sampling import check_tradeoffs
+from mocha_torch.checks import check_tradeoffs
 from mocha_torch.files import read_text, reading
 
 SET_USAGE = "take RUN_DIR/pareto/front.json or RUN_DIR/generalist/generalist.json"

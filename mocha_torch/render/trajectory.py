@@ -11,7 +11,7 @@ import torch
 from envs import get_robot
 from envs.builder import design_mjcf
 from mocha_torch.env import MochaEnv
-from mocha_torch.runner.run import Run
+from mocha_torch.policy import TrainedPolicy
 
 
 @dataclass
@@ -58,12 +58,12 @@ class RecordingEnv(MochaEnv):
 
 
 @torch.no_grad()
-def rollout_trajectory(run: Run, tradeoff, design, steps: int | None = None, seed: int = 0) -> Trajectory:
+def rollout_trajectory(run: TrainedPolicy, tradeoff, design, steps: int | None = None, seed: int = 0) -> Trajectory:
     """One episode of `H(w, d)` in a 1-world env on the run's device, until it terminates, reaches
     the time limit or `steps`; `seed` draws the reset noise as `evaluate --trials 1 --seed` does."""
     if steps is not None and steps < 1:
         raise ValueError(f"steps must be a positive integer, got {steps}")
-    robot = get_robot(run.config.robot)
+    robot = run.robot
     policy = run.policy(tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
     env = RecordingEnv(robot, 1, run.device, seed)
     env.set_designs(torch.as_tensor(design, dtype=torch.float32).reshape(1, -1))

@@ -1,5 +1,6 @@
-"""Checkpoint files: written atomically, versioned, loaded with `weights_only=True`, and refused
-with an explanation when they are truncated, foreign, or of another robot or network."""
+"""Checkpoint files: written atomically, versioned, loaded with `weights_only=True` (the config of an
+earlier format version migrated, `migrations.py`), and refused with an explanation when they are
+truncated, foreign, newer, or of another robot or network."""
 
 from __future__ import annotations
 
@@ -10,10 +11,9 @@ from typing import Any
 
 import torch
 
-CHECKPOINT = "checkpoint.pt"
-"""A run directory's checkpoint file, rewritten as training goes."""
+from mocha_torch.runner.migrations import FORMAT_VERSION, saved_config
+
 FORMAT = "mocha-torch-checkpoint"
-FORMAT_VERSION = 1
 
 
 class CheckpointError(ValueError):
@@ -29,7 +29,8 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
 
 
 def load_checkpoint(path: str | Path, robot: str | None = None, arch: str | None = None) -> dict[str, Any]:
-    """Load and check a checkpoint; `robot`/`arch`, if given, must match the one it was made with."""
+    """Load and check a checkpoint, its config (nested) as `FORMAT_VERSION` holds it; `robot`/`arch`,
+    if given, must match the one it was made with."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}: train first (mocha-torch train ROBOT --run-dir ...) "
@@ -45,15 +46,21 @@ def load_checkpoint(path: str | Path, robot: str | None = None, arch: str | None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise CheckpointError(f"{path} is a torch file but not a mocha-torch checkpoint; "
                               f"pass the checkpoint.pt of a mocha-torch run directory")
-    if payload.get("format_version") != FORMAT_VERSION:
-        raise CheckpointError(f"{path} has checkpoint format version {payload.get('format_version')}, this "
-                              f"mocha-torch reads version {FORMAT_VERSION}; use the mocha-torch version that wrote it")
+    version = payload.get("format_version")
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+        raise CheckpointError(f"{path} has checkpoint format version {version!r}, this mocha-torch reads versions "
+                              f"1 to {FORMAT_VERSION}; use the mocha-torch version that wrote it")
     config = payload.get("config")
     if not isinstance(config, dict) or not {"robot", "arch"} <= set(config):
         raise CheckpointError(f"{path} is a mocha-torch checkpoint without its training config (damaged or "
                               f"hand-edited); resume from an earlier checkpoint_<iteration>.pt of the run, "
                               f"or start a new run")
     _check_entries(payload, path)
+    try:
+        payload["config"] = saved_config(config, version).to_dict()
+    except (ValueError, TypeError) as e:
+        raise CheckpointError(f"{path} holds a training config that is not valid ({e}); {DAMAGED}") from None
+    payload["format_version"] = FORMAT_VERSION
     for key, expected in (("robot", robot), ("arch", arch)):
         if expected is not None and config[key] != expected:
             raise CheckpointError(f"{path} was trained with {key}={config[key]!r}, not {expected!r}; "
@@ -75,9 +82,7 @@ ENTRIES = {"dims": dict, "iteration": int, "env_steps": int, "ppo": dict, "norma
 
 
 def _check_entries(payload: dict[str, Any], path: Path) -> None:
-    """Refuse a checkpoint that lacks an entry, holds NaN or inf, or has a config that is not valid."""
-    from mocha_torch.runner.config import saved_config
-
+    """Refuse a checkpoint that lacks an entry or holds NaN or inf."""
     for key, kind in ENTRIES.items():
         if not isinstance(payload.get(key), kind) or isinstance(payload.get(key), bool):
             raise CheckpointError(f"{path} is damaged: its {key!r} is {type(payload.get(key)).__name__}, "
@@ -85,10 +90,6 @@ def _check_entries(payload: dict[str, Any], path: Path) -> None:
     bad = next(_non_finite(payload), None)
     if bad is not None:
         raise CheckpointError(f"{path} is damaged: {bad} holds NaN or inf; {DAMAGED}")
-    try:
-        saved_config(payload["config"])
-    except (ValueError, TypeError) as e:
-        raise CheckpointError(f"{path} holds a training config that is not valid ({e}); {DAMAGED}") from None
 
 
 def _non_finite(tree, where: str = ""):

@@ -1,25 +1,23 @@
-"""The training configuration: one dataclass with a docstring per field, presets, files.
+"""The training configuration's schema: one dataclass with a docstring per field, and its checks.
 
 The same fields are the command line (`mocha-torch train --help`), the JSON config file
 format (`--config FILE`, with command-line options overriding it) and the `config.json`
-saved in every run directory.
+saved in every run directory. Their readings from text are tyro's (`options.py`), the presets
+are in `presets.py`, and how the configs of runs saved by earlier versions read today is in
+`migrations.py`, beside the checkpoint format.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import torch
 
 from mocha_torch.algorithm.config import PPOConfig
 from mocha_torch.checks import check_choices
-from mocha_torch.files import read_text
 from mocha_torch.networks import NetworkSizes
 from mocha_torch.networks.factory import Architecture
 from mocha_torch.networks.normalizer import NormalizerConfig
@@ -46,17 +44,6 @@ class SpeedConfig:
     """Run each minibatch's loss, forward and backward, through torch.compile (Inductor)."""
     fused_adam: bool = False
     """Adam's fused implementation: one multi-tensor kernel per step, the same arithmetic."""
-
-
-RENAMED = {**{name: f"speed.{name}" for name in ("tf32", "bf16", "collect_cuda_graph", "collect_compile")},
-           "ppo.cuda_graph": "speed.update_cuda_graph", "ppo.compile": "speed.update_compile",
-           "ppo.fused_adam": "speed.fused_adam"}
-"""Old field names, still read from the config.json and checkpoints of earlier runs and from config files."""
-
-EARLIER_BEHAVIOUR = {"ppo.advantage": "gae", "ppo.recompute": "update", "normalizer.clip": 10.0,
-                     "normalizer.mlp_context": False, "network.init": "he", "network.mlp_widths": ()}
-"""Fields added after runs were saved without them, with the values those runs trained under: a
-run's saved config that lacks a field takes this value, not the field's default (``saved_config``)."""
 
 
 @dataclass
@@ -209,29 +196,10 @@ def _get(cfg: TrainConfig, name: str) -> Any:
     return getattr(getattr(cfg, group) if group else cfg, leaf)
 
 
-PRESETS: dict[str, dict[str, Any]] = {
-    # The defaults: MOCHA's training configs (docs/fidelity.md).
-    "paper": {},
-    # The same recipe, with the rollout and the update captured and compiled (the same arithmetic up to
-    # the order of float operations; docs/performance.md).
-    "paper-fast": {f"speed.{name}": True for name in ("collect_cuda_graph", "collect_compile", "update_cuda_graph",
-                                                      "update_compile", "fused_adam")},
-    # Small enough to learn visibly on a 2-core CPU in a few minutes.
-    "cpu": {
-        "device": "cpu", "steps": 400_000, "designs": 4, "tradeoffs": 4, "trials": 4, "unroll": 32, "unrolls": 1,
-        "epoch_iterations": 16, "warmup_epochs": 0, "checkpoint_every": 20, "eval_every": 20, "eval_designs": 2,
-        "eval_partitions": 2, "eval_steps": 200, "mocha_eval_every": 0, "ppo.minibatches": 2,
-        "ppo.minibatch_mode": "contexts", "ppo.learning_rate": 1e-3, "ppo.clip": 0.1, "ppo.value_coef": 0.5,
-        "ppo.advantage": "gae",  # the quickstart learned best with GAE_t (docs/training.md)
-        "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (64, 64),
-        "network.mlp_widths": (),
-    },
-}
+# --- the schema's fields ----------------------------------------------------------------
 
-
-# --- building configs from presets, files and overrides ----------------------------------
-
-def _nested(cls) -> dict[str, type]:
+def groups(cls=TrainConfig) -> dict[str, type]:
+    """The groups of fields (`network`, `ppo`, `normalizer`, `speed`) and their dataclasses."""
     return {f.name: f.default_factory for f in dataclasses.fields(cls) if dataclasses.is_dataclass(f.default_factory)}
 
 
@@ -246,109 +214,6 @@ def flat_fields(cls=TrainConfig, prefix: str = "") -> dict[str, dataclasses.Fiel
     return out
 
 
-TRUE_WORDS, FALSE_WORDS = ("true", "1", "yes"), ("false", "0", "no")
-
-
-def read_bool(text: str) -> bool:
-    """`true` / `false` in any case, or 1, 0, yes, no; a ValueError for anything else."""
-    if text.lower() not in TRUE_WORDS + FALSE_WORDS:
-        raise ValueError(f"{text!r} is not true or false")
-    return text.lower() in TRUE_WORDS
-
-
-def read_int(text: str) -> int:
-    """A whole number: `12`, `-3` or `3e8`; a ValueError for `2.5`, `1e-3`, inf or text."""
-    try:
-        value = float(text) if "e" in text.lower() else int(text)
-        if isinstance(value, float) and not value.is_integer():  # inf and nan too
-            raise ValueError
-    except ValueError:
-        raise ValueError(f"{text!r} is not a whole number (like 8 or 3e8)") from None
-    return int(value)
-
-
-def _coerce(value: Any, like: Any, name: str) -> Any:
-    """Convert a JSON or command-line value to the type of the field's default."""
-    try:
-        if isinstance(like, bool):
-            if isinstance(value, str):
-                return read_bool(value)
-            if value not in (True, False):  # 0 and 1 too, but not 5 or 0.5
-                raise ValueError
-            return bool(value)
-        if isinstance(like, tuple):
-            items = (value.split(",") if value else []) if isinstance(value, str) else value
-            return tuple(_coerce_number(v, 0) for v in items)  # layer widths: integers
-        return _coerce_number(value, like)
-    except (TypeError, ValueError):
-        raise ValueError(f"config field {name!r} expects {_kind(like)}, got {value!r}") from None
-
-
-def _kind(like: Any) -> str:
-    """What a field with default `like` takes, for error messages."""
-    if isinstance(like, bool):
-        return f"true or false (like {str(like).lower()})"
-    if isinstance(like, tuple):
-        return f"comma-separated integers (like {','.join(map(str, like)) or '64,64'})"  # layer widths
-    kind = {int: "an integer", float: "a number", str: "a string"}.get(type(like), type(like).__name__)
-    return f"{kind} (like {like!r})"
-
-
-def _coerce_number(value: Any, like: Any) -> Any:
-    """`value` as the type of `like`; an integer field takes whole numbers only (1e9, not 2.5 or true)."""
-    if isinstance(like, int) and not isinstance(like, bool):
-        if isinstance(value, bool):
-            raise ValueError
-        if isinstance(value, str):
-            return read_int(value)
-        if isinstance(value, float) and not value.is_integer():
-            raise ValueError
-        return int(value)
-    return type(like)(value)
-
-
-def build_config(overrides: dict[str, Any]) -> TrainConfig:
-    """A TrainConfig from flat `{name or group.name: value}` overrides of the defaults (old names too)."""
-    for old, new in RENAMED.items():
-        if old in overrides and new in overrides:
-            raise ValueError(f"config field {old!r} is the old name of {new!r}, and both are given; keep {new!r}")
-    overrides = {RENAMED.get(name, name): value for name, value in overrides.items()}
-    fields = flat_fields()
-    unknown = sorted(set(overrides) - set(fields))
-    for name in unknown:
-        if name in _nested(TrainConfig):
-            example = next(f for f in fields if f.startswith(name + "."))
-            raise ValueError(f"config field {name!r} is a group of fields, not a value; set its fields, e.g. "
-                             f"{{\"{name}\": {{\"{example.split('.', 1)[1]}\": ...}}}} or \"{example}\"")
-    if unknown:
-        hints = [f"{n} (did you mean {close[0]}?)" if (close := difflib.get_close_matches(n, fields, 1)) else n
-                 for n in unknown]
-        raise ValueError(f"unknown config field(s) {', '.join(hints)}; known: {', '.join(fields)}")
-    top, groups = {}, {name: {} for name in _nested(TrainConfig)}
-    defaults = {name: _default(f) for name, f in fields.items()}
-    for name, value in overrides.items():
-        value = _coerce(value, defaults[name], name)
-        if "." in name:
-            group, leaf = name.split(".", 1)
-            groups[group][leaf] = value
-        else:
-            top[name] = value
-    for group, cls in _nested(TrainConfig).items():
-        top[group] = cls(**groups[group])
-    return TrainConfig(**top)
-
-
-def saved_config(config_dict: dict[str, Any], overrides: dict[str, Any] | None = None) -> TrainConfig:
-    """The TrainConfig of a saved run (its checkpoint's or config.json's dict, nested or flat):
-    fields it lacks take ``EARLIER_BEHAVIOUR``'s values, then ``overrides`` apply."""
-    saved = {RENAMED.get(name, name): value for name, value in flatten(config_dict).items()}
-    return build_config({**EARLIER_BEHAVIOUR, **saved, **(overrides or {})})
-
-
-def _default(f: dataclasses.Field) -> Any:
-    return f.default_factory() if f.default is dataclasses.MISSING else f.default
-
-
 def flatten(config_dict: dict[str, Any]) -> dict[str, Any]:
     """`{"ppo": {"clip": 0.1}}` -> `{"ppo.clip": 0.1}`."""
     out = {}
@@ -358,49 +223,3 @@ def flatten(config_dict: dict[str, Any]) -> dict[str, Any]:
         else:
             out[key] = value
     return out
-
-
-_JSON_KINDS = {"list": "array", "str": "string", "int": "number", "float": "number", "bool": "boolean",
-               "NoneType": "null"}
-
-
-def load_config_file(path: str | Path) -> dict[str, Any]:
-    """Flat overrides from a JSON config file (nested groups or dotted keys)."""
-    path = Path(path)
-    try:
-        data = json.loads(read_text(path))
-    except FileNotFoundError:
-        raise ValueError(f"config file {path} does not exist; check the path given to --config") from None
-    except IsADirectoryError:
-        raise ValueError(f"config file {path} is a directory; pass a JSON file, e.g. RUN_DIR/config.json") from None
-    except OSError as e:
-        raise ValueError(f"config file {path} cannot be read ({e.strerror}); check its permissions") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"config file {path} is not valid JSON (not UTF-8 text); pass a JSON object of "
-                         f"config fields, e.g. {{\"designs\": 16}}") from None
-    except json.JSONDecodeError as e:
-        raise ValueError(f"config file {path} is not valid JSON: {e}; fix the file "
-                         f"(e.g. {{\"designs\": 16}})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"config file {path} must hold a JSON object of config fields, e.g. {{\"designs\": 16}}; "
-                         f"got a JSON {_JSON_KINDS.get(type(data).__name__, type(data).__name__)}")
-    return flatten(data)
-
-
-def default_preset(cuda_available: bool) -> str:
-    """The preset of a run that names none: paper where torch sees a GPU, else cpu."""
-    return "paper" if cuda_available else "cpu"
-
-
-def resolve(robot: str, preset: str | None, file_overrides: dict[str, Any], cli_overrides: dict[str, Any],
-            cuda_available: bool) -> TrainConfig:
-    """Defaults (MOCHA's recipe) < preset (`default_preset` if None) < file < command line."""
-    if preset is None:
-        preset = default_preset(cuda_available)
-    if preset not in PRESETS:
-        raise ValueError(f"unknown preset {preset!r}; choose one of: {', '.join(PRESETS)}")
-    if file_overrides.get("robot", robot) != robot:
-        raise ValueError(f"the config file is for robot {file_overrides['robot']!r} but the command line asks for "
-                         f"{robot!r}; drop \"robot\" from the file or train {file_overrides['robot']}")
-    merged = {"robot": robot, **PRESETS[preset], **file_overrides, **cli_overrides}
-    return build_config(merged)

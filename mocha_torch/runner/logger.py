@@ -7,21 +7,18 @@ and spacing), `eval_mocha/` (MOCHA's evaluation front, the authors' training met
 `health/` (diverged worlds reset; the process's host and GPU memory, to show it stays flat over a
 long run).
 
-Under data-parallel training only rank 0's logger is enabled: it alone writes TensorBoard,
-`config.json`, `history.jsonl`, `system.jsonl` and the progress bar, from metrics already
-combined over ranks.
+Under data-parallel training only rank 0's logger is enabled: it alone writes TensorBoard, the run
+directory's config, history and system rows (`run_dir.py`) and the progress bar, from metrics
+already combined over ranks.
 """
 
 from __future__ import annotations
 
-import json
 import time
-from pathlib import Path
 from typing import Any
 
+from mocha_torch.run_dir import RunDir
 from mocha_torch.system import device_name, memory_gib, versions
-
-SYSTEM_FILE = "system.jsonl"
 
 
 class TrainLogger:
@@ -31,7 +28,7 @@ class TrainLogger:
     iteration, the env steps and the metrics of each call, never the trainer.
     """
 
-    def __init__(self, run_dir: Path, cfg, objective_names: tuple[str, ...], enabled: bool = True):
+    def __init__(self, run_dir: RunDir, cfg, objective_names: tuple[str, ...], enabled: bool = True):
         self.run_dir, self.cfg, self.objective_names, self.enabled = run_dir, cfg, objective_names, enabled
         self.writer = self.bar = None
         self.device = None
@@ -48,12 +45,11 @@ class TrainLogger:
 
         self.device = device
 
-        self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
-        with open(self.run_dir / SYSTEM_FILE, "a") as f:  # one row per start: a resumed run may move machines
-            f.write(json.dumps({"iteration": iteration, "device": device_name(device),
-                                "processes": ranks, **versions()}) + "\n")
-        self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=env_steps or None)
+        self.run_dir.write_config(self.cfg.to_dict())
+        # one row per start: a resumed run may move machines
+        self.run_dir.append_system({"iteration": iteration, "device": device_name(device), "processes": ranks,
+                                    **versions()})
+        self.writer = SummaryWriter(str(self.run_dir.tensorboard), purge_step=env_steps or None)
         counts = param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
         self.writer.add_text("hyperparameters", f"|parameter|value|\n|-|-|\n{rows}\n|actor parameters|{counts['actor']}|"
@@ -107,7 +103,7 @@ class TrainLogger:
                 self.writer.add_scalar(tag, value, step)
         if scalars["charts/scalarised_return"] == scalars["charts/scalarised_return"]:
             self.last_return = scalars["charts/scalarised_return"]
-        self._record({"iteration": iteration, "env_steps": step, **scalars})
+        self.run_dir.append_history({"iteration": iteration, "env_steps": step, **scalars})
         if self.bar is not None:
             self.bar.update(n)
             self.bar.set_postfix(ret=f"{self.last_return:.1f}",
@@ -121,16 +117,12 @@ class TrainLogger:
         self.writer.add_scalar(f"{kind}/hypervolume", result["hypervolume"], step)
         self.writer.add_scalar(f"{kind}/spacing", result["spacing"], step)
         self.writer.add_scalar(f"{kind}/hypervolume_vs_wall_s", result["hypervolume"], int(self.wall_s))
-        self._record({"iteration": iteration, "env_steps": step, f"{kind}/hypervolume": result["hypervolume"],
-                      f"{kind}/spacing": result["spacing"], "charts/wall_s": self.wall_s})
+        self.run_dir.append_history({"iteration": iteration, "env_steps": step,
+                                     f"{kind}/hypervolume": result["hypervolume"], f"{kind}/spacing": result["spacing"],
+                                     "charts/wall_s": self.wall_s})
         message = (f"iteration {iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
                    f"spacing {result['spacing']:.4g}")
         (self.bar.write if self.bar is not None else print)(message)
-
-    def _record(self, row: dict[str, Any]) -> None:
-        """Append the row to history.jsonl at once, so a killed run loses none."""
-        with open(self.run_dir / "history.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
 
     def state_dict(self) -> dict[str, Any]:
         return {"wall_s": self.wall_s}
@@ -149,15 +141,13 @@ class TrainLogger:
         if self.writer is not None:
             self.writer.flush()
             self.writer.close()
-        history = self.run_dir / "history.jsonl"
-        if history.exists():
+        if self.run_dir.history_file.exists():
             from mocha_torch.plots import plot_history
 
             try:
-                plot_history(history, self.run_dir / "curves.png")
+                plot_history(self.run_dir, self.run_dir.curves)
             except ValueError as e:  # a damaged history.jsonl costs the curves, not the run
-                print(f"warning: curves.png not drawn: {e}", flush=True)
+                print(f"warning: {self.run_dir.curves.name} not drawn: {e}", flush=True)
         state = "interrupted; resume with --resume" if interrupted else "finished"
-        print(f"{state}: checkpoint in {self.run_dir / 'checkpoint.pt'}, curves in {self.run_dir / 'curves.png'}, "
-              f"TensorBoard: tensorboard --logdir {self.run_dir}",
-              flush=True)
+        print(f"{state}: checkpoint in {self.run_dir.checkpoint}, curves in {self.run_dir.curves}, "
+              f"TensorBoard: tensorboard --logdir {self.run_dir.path}", flush=True)

@@ -70,7 +70,7 @@ class GraphedRollout:
     as capture requires); the second is captured and then replayed, like every later one. The
     graph reads the policy parameters captured with it, so later rollouts copy theirs into
     those; everything else it reads or writes (the env's state and designs, storage, noise,
-    tallies, normaliser) stays at fixed addresses.
+    tallies, the policy's statistics) stays at fixed addresses.
     """
 
     def __init__(self, steps: Callable[[Tensor], Tensor]) -> None:
@@ -104,15 +104,13 @@ class RolloutCollector:
     captured. The policy parameters are the one input copied in before each replay.
     """
 
-    def __init__(self, cfg, env, ppo, normalizer, dist) -> None:
-        self.cfg, self.env, self.ppo, self.normalizer, self.dist = cfg, env, ppo, normalizer, dist
+    def __init__(self, cfg, env, ppo, dist) -> None:
+        self.cfg, self.env, self.ppo, self.dist = cfg, env, ppo, dist
         self.device, n_obj = ppo.device, env.n_obj
         T, N = cfg.rollout_steps, env.num_worlds
         self.storage = RolloutStorage(T, N, env.obs_dim, env.action_dim, n_obj, self.device)
         self.rollout_values = cfg.ppo.recompute == "update"  # else the update computes every value itself
-        # The MDMLP's context statistics (one set, shared by its two networks) see each valid sample's context.
-        self.context_normalizer = getattr(ppo.actor, "context_norm", None)
-        self.world_contexts = torch.zeros(N, ppo.actor.ctx_dim, device=self.device)
+        self.world_contexts = torch.zeros(N, ppo.policy.actor.ctx_dim, device=self.device)
         self.episode_return = torch.zeros(N, n_obj, device=self.device)
         self.noise = RolloutNoise.allocate(T, ppo, env)
         self.tally = RolloutTally.zeros(n_obj, self.device)
@@ -148,14 +146,12 @@ class RolloutCollector:
     @torch.no_grad()
     def finish(self) -> dict[str, torch.Tensor]:
         """The launched rollout's bootstrap values (if the update takes the rollout's values), the
-        normalisers' update and the episode statistics (tensors) over the worlds of every rank."""
+        policy's statistics updated and the episode statistics (tensors) over the worlds of every rank."""
         cfg, env, st = self.cfg, self.env, self.storage
         if self.rollout_values:
             self._next_values()
-        self.dist.update_normalizer(self.normalizer, st.raw_obs, mask=st.valid)  # with every rank's rows
-        if self.context_normalizer is not None:
-            contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
-            self.dist.update_normalizer(self.context_normalizer, contexts, mask=st.valid)
+        contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
+        self.ppo.policy.update_statistics(st.raw_obs, contexts, st.valid, self.dist.update_normalizer)  # every rank's
         env.check_overflow()
         reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
         nan = torch.tensor(float("nan"), device=self.device)
@@ -167,7 +163,7 @@ class RolloutCollector:
     def _next_values(self) -> None:
         """V(s_{t+1}) of every step: the next step's value, the bootstrap at the end, the final obs
         where truncated (one pass per step that holds a truncation: a host sync)."""
-        st, ppo, normalize = self.storage, self.ppo, self.normalizer.normalize
+        st, ppo, normalize = self.storage, self.ppo, self.ppo.policy.normalize
         st.next_values[:-1] = st.values[1:]
         st.next_values[-1] = ppo.value(normalize(self.obs))
         for t in torch.nonzero(st.truncated.any(1)).flatten().tolist():
@@ -192,9 +188,8 @@ class RolloutCollector:
         self.storage.values.copy_(self.ppo.rollout_values(self.storage.obs))
 
     def _act_step(self, obs: torch.Tensor, noise: torch.Tensor):
-        """One step's normalised observation and ``MOPPO.sample`` of it."""
-        obs_n = self.normalizer.normalize(obs)
-        return obs_n, *self.ppo.sample(obs_n, noise)
+        """One step's normalised observation and the policy's sample (``MOPPO.act``)."""
+        return self.ppo.act(obs, noise)
 
     def _record_step(self, t: int, obs, obs_n, u, log_prob, rewards, terminated, truncated, info) -> None:
         """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""

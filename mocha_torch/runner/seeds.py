@@ -11,30 +11,19 @@ the card (docs/performance.md).
 
 from __future__ import annotations
 
-import re
+import contextlib
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import torch
 
-from mocha_torch.runner.checkpoint import CHECKPOINT
-from mocha_torch.runner.config import TrainConfig, build_config, flatten, load_config_file, saved_config
+from mocha_torch.run_dir import CHECKPOINT, RunDir
+from mocha_torch.runner.checkpoint import load_checkpoint
+from mocha_torch.runner.config import TrainConfig, flatten
+from mocha_torch.runner.migrations import saved_config
+from mocha_torch.runner.options import build_config
 from mocha_torch.runner.stopping import StopRequest
-from mocha_torch.runner.trainer import Trainer, run_side_by_side
-
-SEED_DIR = re.compile(r"seed(\d+)")
-
-
-def seed_dir(run_dir: str | Path, seed: int) -> Path:
-    return Path(run_dir) / f"seed{seed}"
-
-
-def seed_runs(run_dir: str | Path) -> list[Path]:
-    """The seed runs of a multi-seed run directory that hold a checkpoint, in seed order; empty
-    if `run_dir` is not one."""
-    found = [(int(m.group(1)), d) for d in Path(run_dir).glob("seed*")
-             if (m := SEED_DIR.fullmatch(d.name)) and (d / CHECKPOINT).is_file()]
-    return [d for _, d in sorted(found)]
+from mocha_torch.runner.trainer import Trainer, timed, training_session
 
 
 def check_seeds(seeds: Sequence[int]) -> list[int]:
@@ -63,21 +52,21 @@ def start_seeds(cfg: TrainConfig, seeds: Sequence[int], run_dir: str | Path,
     for seed in seeds:
         seed_cfg = build_config({**flatten(cfg.to_dict()), "seed": seed})
         env = make_env(seed_cfg) if make_env else None
-        trainers.append(Trainer(seed_cfg, seed_dir(run_dir, seed), env=env, stop=stop))
+        trainers.append(Trainer(seed_cfg, RunDir(run_dir).seed_dir(seed).path, env=env, stop=stop))
     return trainers
 
 
 def resume_seeds(run_dir: str | Path, overrides: dict[str, Any] | None = None,
                  make_env: Callable[[TrainConfig], Any] | None = None) -> list[Trainer]:
     """Every seed run of `run_dir`, each from its own checkpoint."""
-    runs = seed_runs(run_dir)
+    runs = RunDir(run_dir).seed_runs()
     if not runs:
         raise ValueError(f"{run_dir} holds no seed runs (seedN/{CHECKPOINT}); start one with --seeds")
-    configs = [saved_config(load_config_file(path / "config.json"), overrides) for path in runs]
+    configs = [saved_config(load_checkpoint(run.checkpoint)["config"], overrides=overrides) for run in runs]
     check_graphs(configs[0], len(runs))
     stop = StopRequest()
-    return [Trainer.resume(path, overrides, stop=stop, env=make_env(cfg) if make_env else None)
-            for path, cfg in zip(runs, configs)]
+    return [Trainer.resume(run.path, overrides, stop=stop, env=make_env(cfg) if make_env else None)
+            for run, cfg in zip(runs, configs)]
 
 
 def side_by_side(trainers: Sequence[Trainer]) -> None:
@@ -92,6 +81,47 @@ def side_by_side(trainers: Sequence[Trainer]) -> None:
 
 
 def train_seeds(trainers: Sequence[Trainer]) -> None:
-    """Train the runs side by side until each reaches its `cfg.steps`."""
+    """Train the runs side by side until each reaches its `cfg.steps`: `Trainer.run`'s loop, with
+    each iteration the iteration of every run not yet finished (`train_iterations`)."""
     side_by_side(trainers)
-    run_side_by_side(trainers)
+    with training_session(trainers) as install_handlers:
+        while not trainers[0].stop_agreed():
+            active = [t for t in trainers if not t.finished]
+            if not active:
+                break
+            for trainer, out in zip(active, train_iterations(active)):
+                trainer.after_iteration(out)
+            install_handlers()
+
+
+def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
+    """One iteration of each run: every rollout is launched before any is waited for, then every
+    update, so that on a GPU the runs' work (each on its own stream) overlaps. Each run's
+    `collect_s` and `learn_s` are those of all of them together."""
+    def collect() -> list:
+        _each(trainers, "launch_rollout")
+        return _each(trainers, "finish_rollout")
+
+    stats, collect_s = timed(collect, trainers[0].device)
+    metrics, learn_s = timed(lambda: _each(trainers, "learn"), trainers[0].device)
+    for trainer in trainers:
+        trainer.advance()
+    return [{**s, **m, "collect_s": collect_s, "learn_s": learn_s} for s, m in zip(stats, metrics)]
+
+
+def _each(trainers: Sequence[Trainer], method: str) -> list:
+    """`trainer.<method>()` of each run in turn, each on the run's own stream."""
+    out = []
+    for trainer in trainers:
+        with _on_stream(trainer):
+            out.append(getattr(trainer, method)())
+    return out
+
+
+def _on_stream(trainer: Trainer):
+    """Run this run's work on its own CUDA stream, if it has one, after the work already queued on
+    the current stream (a checkpoint, an evaluation)."""
+    if trainer.stream is None:
+        return contextlib.nullcontext()
+    trainer.stream.wait_stream(torch.cuda.current_stream(trainer.device))
+    return torch.cuda.stream(trainer.stream)

@@ -1,13 +1,14 @@
-"""The training loop: epochs of (design, trade-off) grids, rollouts, MO-PPO updates, logging,
-quick evaluation fronts, checkpoints and exact resume; on one process or data-parallel over
-several (`runner/distributed.py`, docs/distributed.md)."""
+"""A training run: epochs of (design, trade-off) grids, rollouts, MO-PPO updates, logging, quick
+evaluation fronts, checkpoints and exact resume; on one process or data-parallel over several
+(`runner/distributed.py`, docs/distributed.md). `Trainer.run` is the loop of one run; several
+seeds side by side wrap the same iterations (`runner/seeds.py`)."""
 
 from __future__ import annotations
 
 import contextlib
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import torch
 
@@ -15,13 +16,15 @@ from envs import get_robot
 from mocha_torch.algorithm import MOPPO
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
 from mocha_torch.evaluation import TrainingFronts
-from mocha_torch.networks import build_actor_critic, param_count
-from mocha_torch.networks.normalizer import RunningMeanStd
-from mocha_torch.runner.checkpoint import CHECKPOINT, damaged, load_checkpoint, save_checkpoint
-from mocha_torch.runner.config import TrainConfig, saved_config
+from mocha_torch.networks import param_count
+from mocha_torch.run_dir import RunDir
+from mocha_torch.runner.checkpoint import damaged, load_checkpoint, save_checkpoint
+from mocha_torch.runner.config import TrainConfig
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
 from mocha_torch.runner.logger import TrainLogger
+from mocha_torch.runner.migrations import saved_config
 from mocha_torch.runner.rollout import RolloutCollector
+from mocha_torch.runner.run import DIMS, build_networks
 from mocha_torch.runner.run_lock import training_lock
 from mocha_torch.runner.stopping import StopRequest
 
@@ -44,12 +47,12 @@ class Trainer:
     `env` (if given) must have `M*K*C/R` worlds. Sizes in `cfg` stay global.
 
     `stop` may be shared by runs trained side by side (`runner/seeds.py`), and `stream` (a CUDA
-    stream, set before the first iteration) runs this run's work beside theirs.
+    stream they set before the first iteration) runs this run's work beside theirs.
     """
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path, env=None, dist: Distributed | None = None,
                  stop: StopRequest | None = None):
-        self.cfg, self.run_dir = cfg, Path(run_dir)
+        self.cfg = cfg
         self.dist = dist = dist or current()
         check_split(cfg.designs, cfg.tradeoffs, cfg.ppo.minibatches, dist.world_size)
         self.device = dist.device(cfg.device)
@@ -62,6 +65,7 @@ class Trainer:
         seed = rank_seed(cfg.seed, dist.rank)  # this rank's action-noise and reset-noise streams
         M, N = cfg.designs // dist.world_size, cfg.num_worlds // dist.world_size  # this rank's share
         robot = get_robot(cfg.robot)
+        self.dir = RunDir(run_dir, robot)
         if env is None:
             from mocha_torch.env import MochaEnv, SimConfig
 
@@ -71,28 +75,26 @@ class Trainer:
                              + (f" / {dist.world_size} processes = {N}" if dist.enabled else ""))
         self.env, self.robot = env, robot
         self.n_obj = env.n_obj
-        actor, critic = build_actor_critic(cfg.arch, env.obs_dim, env.action_dim, env.n_obj, env.design_dim,
-                                           cfg.network, torch.bfloat16 if cfg.speed.bf16 else torch.float32,
-                                           cfg.normalizer)
-        self.actor, self.critic = actor.to(self.device), critic.to(self.device)
-        self.normalizer = RunningMeanStd(env.obs_dim, clip=cfg.normalizer.clip).to(self.device)
-        self.ppo = MOPPO(self.actor, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
+        self.dims = {name: getattr(env, name) for name in DIMS}
+        self.policy, critic = build_networks(cfg, self.dims, torch.bfloat16 if cfg.speed.bf16 else torch.float32)
+        self.policy.to(self.device)
+        self.critic = critic.to(self.device)
+        self.ppo = MOPPO(self.policy, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
                          reduce_gradients=dist.average_gradients if dist.enabled else None,
-                         trajectory_length=cfg.unroll, normalizer=self.normalizer,
-                         cuda_graph=cfg.speed.update_cuda_graph, compile_loss=cfg.speed.update_compile,
-                         fused_adam=cfg.speed.fused_adam)
+                         trajectory_length=cfg.unroll, cuda_graph=cfg.speed.update_cuda_graph,
+                         compile_loss=cfg.speed.update_compile, fused_adam=cfg.speed.fused_adam)
         dist.check_identical(self.ppo.params, "initial network weights")
-        self.collector = RolloutCollector(cfg, env, self.ppo, self.normalizer, dist)
+        self.collector = RolloutCollector(cfg, env, self.ppo, dist)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
-        self.logger = TrainLogger(self.run_dir, cfg, env.objective_names, enabled=dist.is_main)
-        self.fronts = TrainingFronts(cfg, self.actor, self.normalizer, robot, self.device, (env.n_obj, env.design_dim))
+        self.logger = TrainLogger(self.dir, cfg, env.objective_names, enabled=dist.is_main)
+        self.fronts = TrainingFronts(cfg, self.policy, robot, self.device, (env.n_obj, env.design_dim))
         self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
         self.stream: torch.cuda.Stream | None = None
 
     @property
     def param_counts(self) -> dict[str, int]:
-        return {"actor": param_count(self.actor), "critic": param_count(self.critic)}
+        return {"actor": param_count(self.policy.actor), "critic": param_count(self.critic)}
 
     # --- the grid --------------------------------------------------------------------------
     def _start_epoch(self, epoch: int) -> None:
@@ -101,14 +103,6 @@ class Trainer:
         self.collector.start_epoch(self.contexts)
 
     # --- one iteration ---------------------------------------------------------------------
-    def on_stream(self):
-        """Run this run's work on its own CUDA stream, if it has one, after the work already queued
-        on the current stream (a checkpoint, an evaluation)."""
-        if self.stream is None:
-            return contextlib.nullcontext()
-        self.stream.wait_stream(torch.cuda.current_stream(self.device))
-        return torch.cuda.stream(self.stream)
-
     def collect(self) -> dict[str, torch.Tensor]:
         """One rollout of `unroll` steps in every world; returns episode statistics (tensors)
         over the worlds of every rank."""
@@ -130,13 +124,27 @@ class Trainer:
         return self.dist.mean(self.ppo.update(self.collector.storage, self.contexts))
 
     def train_iteration(self) -> dict[str, Any]:
-        return train_iterations([self])[0]
+        """A rollout and the update on it: the rollout's statistics, the update's metrics and the
+        seconds each took (`collect_s`, `learn_s`)."""
+        stats, collect_s = timed(self.collect, self.device)
+        metrics, learn_s = timed(self.learn, self.device)
+        self.advance()
+        return {**stats, **metrics, "collect_s": collect_s, "learn_s": learn_s}
+
+    def advance(self) -> None:
+        """Count the iteration just trained."""
+        self.iteration += 1
+        self.env_steps += self.cfg.steps_per_iteration
 
     # --- the loop --------------------------------------------------------------------------
     def run(self) -> None:
-        """Train until `cfg.steps`; checkpoints every `checkpoint_every` iterations, at the end,
-        and on SIGINT/SIGTERM (then returns). Under several ranks, every rank must call it."""
-        run_side_by_side([self])
+        """Train until `cfg.steps`: collect a rollout, update, log, evaluate and checkpoint when due,
+        iteration after iteration; a checkpoint at the end and on SIGINT/SIGTERM (then returns).
+        Under several ranks, every rank must call it."""
+        with training_session([self]) as install_handlers:
+            while not self.stop_agreed() and not self.finished:
+                self.after_iteration(self.train_iteration())
+                install_handlers()  # again: a library this iteration imported may have replaced them
 
     def after_iteration(self, out: dict[str, Any]) -> None:
         """Log the iteration, evaluate and checkpoint when due."""
@@ -148,7 +156,7 @@ class Trainer:
         if self.iteration % cfg.checkpoint_every == 0:
             self.save()
         if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
-            self.save(self.run_dir / f"checkpoint_{self.iteration:06d}.pt")
+            self.save(self.dir.kept_checkpoint(self.iteration))
 
     @property
     def finished(self) -> bool:
@@ -170,10 +178,9 @@ class Trainer:
         number of ranks (a collective under several ranks: every rank must call it). The
         generators under `ppo` and `env` are rank 0's; `rank_generators` holds every rank's."""
         env, dist = self.env, self.dist
-        dims = {"obs_dim": env.obs_dim, "action_dim": env.action_dim, "n_obj": env.n_obj, "design_dim": env.design_dim}
         ppo_state, env_state = self.ppo.state_dict(), env.state_dict()
-        state = {"config": self.cfg.to_dict(), "dims": dims, "iteration": self.iteration, "env_steps": self.env_steps,
-                 "ppo": ppo_state, "normalizer": self.normalizer.state_dict(),
+        state = {"config": self.cfg.to_dict(), "dims": self.dims, "iteration": self.iteration,
+                 "env_steps": self.env_steps, "ppo": ppo_state, "normalizer": self.policy.normalizer.state_dict(),
                  "env": dist.gather_worlds(env_state), "episode_return": dist.gather_worlds(self.collector.episode_return.clone()),
                  "logger": self.logger.state_dict(), "world_size": dist.world_size}
         if dist.enabled:
@@ -184,10 +191,10 @@ class Trainer:
     def save(self, path: Path | None = None) -> Path:
         """Write a checkpoint. Under several ranks every rank must call it: rank 0 writes, and it
         returns on every rank once the file is written."""
-        path = path or self.run_dir / CHECKPOINT
+        path = path or self.dir.checkpoint
         state = self.state_dict()
         if self.dist.is_main:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self.dir.path.mkdir(parents=True, exist_ok=True)
             save_checkpoint(path, state)
         self.dist.barrier()
         return path
@@ -207,7 +214,7 @@ class Trainer:
             ppo_state["generator"] = state["rank_generators"]["ppo"][dist.rank]
             env_state = {**env_state, "generator": state["rank_generators"]["env"][dist.rank]}
         self.ppo.load_state_dict(_to(ppo_state, self.device))
-        self.normalizer.load_state_dict(state["normalizer"])
+        self.policy.normalizer.load_state_dict(state["normalizer"])
         self.logger.load_state_dict(state["logger"])
         epoch = self.iteration // self.cfg.epoch_iterations  # redrawn anyway if at a boundary
         designs, tradeoffs = epoch_grid(self.cfg, self.n_obj, self.env.design_dim, epoch, self.device)
@@ -215,80 +222,63 @@ class Trainer:
         self.collector.obs = self.env.load_state_dict(_to(env_state, self.device))
         self.collector.episode_return.copy_(dist.slice_worlds(state["episode_return"]))
         if not same_ranks:
-            seed = rank_seed(self.cfg.seed, dist.rank, self.iteration)
-            self.ppo.generator.manual_seed(seed)
-            self.env.generator.manual_seed(seed)
-            if dist.is_main:
-                print(f"the checkpoint was written by {written_by} process(es), this run has "
-                      f"{dist.world_size}: action-noise and reset-noise streams reseeded from (seed, rank, "
-                      f"iteration {self.iteration}); the run continues, not bit-identically", flush=True)
+            _reseed(self, written_by)
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, env=None,
                dist: Distributed | None = None, stop: StopRequest | None = None) -> "Trainer":
         """Continue the run in `run_dir` from its checkpoint; `overrides` may change e.g. `steps`.
         Any number of ranks can resume a checkpoint written by any number of ranks."""
-        state = load_checkpoint(Path(run_dir) / CHECKPOINT)
-        cfg = saved_config(state["config"], overrides)
-        trainer = cls(cfg, run_dir, env=env, dist=dist, stop=stop)
+        file = RunDir(run_dir).checkpoint
+        state = load_checkpoint(file)
+        trainer = cls(saved_config(state["config"], overrides=overrides), run_dir, env=env, dist=dist, stop=stop)
         try:  # a damaged entry fails here, before any training
             trainer.load_state_dict(state)
         except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as e:
-            raise damaged(Path(run_dir) / CHECKPOINT, e) from None
+            raise damaged(file, e) from None
         return trainer
 
 
-def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
-    """One iteration of each run: every rollout is launched before any is waited for, then every
-    update, so that on a GPU the runs' work (each on its own stream) overlaps. Each run's
-    `collect_s` and `learn_s` are those of all of them together."""
-    t0 = time.perf_counter()
-    _each(trainers, "launch_rollout")
-    stats = _each(trainers, "finish_rollout")
-    _sync(trainers[0].device)
-    t1 = time.perf_counter()
-    metrics = _each(trainers, "learn")
-    _sync(trainers[0].device)
-    t2 = time.perf_counter()
-    for trainer in trainers:
-        trainer.iteration += 1
-        trainer.env_steps += trainer.cfg.steps_per_iteration
-    return [{**s, **m, "collect_s": t1 - t0, "learn_s": t2 - t1} for s, m in zip(stats, metrics)]
-
-
-def _each(trainers: Sequence[Trainer], method: str) -> list:
-    """`trainer.<method>()` of each run in turn, each on the run's own stream."""
-    out = []
-    for trainer in trainers:
-        with trainer.on_stream():
-            out.append(getattr(trainer, method)())
-    return out
-
-
-def run_side_by_side(trainers: Sequence[Trainer]) -> None:
-    """Train every run until its `cfg.steps`, iterating them together (`train_iterations`); they
-    share one `StopRequest`, so a SIGINT/SIGTERM checkpoints all of them after the same iteration."""
+@contextlib.contextmanager
+def training_session(trainers: Sequence[Trainer]):
+    """What every training has around its iterations: each run directory locked by the rank that
+    writes it, the loggers started, SIGINT/SIGTERM handled (it yields the function that installs
+    the handlers again). Then, still under the handlers, so that a signal now (a job's time limit)
+    lets them finish instead of killing the process mid-save: the last checkpoints and the curves.
+    Runs trained together share one `StopRequest`: a signal stops all of them after one iteration."""
     stop = trainers[0].stop
     assert all(t.stop is stop for t in trainers), "runs trained side by side share one StopRequest"
     with contextlib.ExitStack() as locks:
-        for trainer in (t for t in trainers if t.dist.is_main):  # the rank that writes the run's files
-            locks.enter_context(training_lock(trainer.run_dir))
+        for trainer in (t for t in trainers if t.dist.is_main):
+            locks.enter_context(training_lock(trainer.dir.path))
         for trainer in trainers:
             trainer.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
                                  trainer.param_counts)
         with stop.handling_signals() as install_handlers:
-            while not trainers[0].stop_agreed():
-                active = [t for t in trainers if not t.finished]
-                if not active:
-                    break
-                for trainer, out in zip(active, train_iterations(active)):
-                    trainer.after_iteration(out)
-                install_handlers()  # again: a library this iteration imported may have replaced them
-            # Still under the handlers: a signal now (a job's time limit) lets the last
-            # checkpoints and the curves finish instead of killing the process mid-save.
+            yield install_handlers
             for trainer in trainers:
                 trainer.save()
                 trainer.logger.close(interrupted=stop.requested)
+
+
+def timed(work: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
+    """`work()` and the seconds it took, its queued GPU work included."""
+    start = time.perf_counter()
+    out = work()
+    _sync(device)
+    return out, time.perf_counter() - start
+
+
+def _reseed(trainer: Trainer, written_by: int) -> None:
+    """Every rank's random streams from (seed, rank, iteration), for a checkpoint of another number of ranks."""
+    dist = trainer.dist
+    seed = rank_seed(trainer.cfg.seed, dist.rank, trainer.iteration)
+    trainer.ppo.generator.manual_seed(seed)
+    trainer.env.generator.manual_seed(seed)
+    if dist.is_main:
+        print(f"the checkpoint was written by {written_by} process(es), this run has {dist.world_size}: "
+              f"action-noise and reset-noise streams reseeded from (seed, rank, iteration {trainer.iteration}); "
+              f"the run continues, not bit-identically", flush=True)
 
 
 def _sync(device: torch.device) -> None:

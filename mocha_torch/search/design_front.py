@@ -19,24 +19,21 @@ candidates only.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
-from envs import get_robot
-from envs.parametric import design_to_scales
 from mocha_torch.algorithm.sampling import das_dennis_partitions, simplex_grid
 from mocha_torch.checks import check_search_fields
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.metrics import front_metrics
-from mocha_torch.runner.run import Run, RunEvaluator
+from mocha_torch.policy import TrainedPolicy
 from mocha_torch.search.constraints import ConstraintSet
 from mocha_torch.search.pareto import (
-    SearchResult, archive_front, design_pareto_set, evaluate_candidates, random_candidates, search_design_front,
+    SearchResult, design_pareto_set, evaluate_candidates, random_candidates, search_design_front,
 )
-
-METRICS = ("hypervolume", "spacing", "size")
-"""What `front_metrics` gives for each front, and `summary.json` for each method."""
+from mocha_torch.search.results import ArchiveFronts, DesignParetoSet, FrontMetrics, ParetoResult, SeedSearch
 
 
 @dataclass
@@ -92,24 +89,21 @@ def search_constraints(robot, texts, progress=print) -> ConstraintSet:
 
 
 def select_and_reevaluate(archive: SearchResult, w_star: np.ndarray, evaluator: RunEvaluator,
-                          tied: bool = False) -> dict:
+                          tied: bool = False) -> DesignParetoSet:
     """Design Pareto set of `archive` for `w_star`, re-evaluated on fresh rollouts; with `tied`,
     also each chosen design conditioned on `w*` itself."""
     index = design_pareto_set(archive, w_star)  # [E]
     w_tilde, designs = archive.tradeoffs[index], archive.designs[index]
     fresh = evaluator(w_tilde, designs)
     g = None if archive.constraints is None else archive.constraints[index]
-    result = {"index": index, "w_star": w_star, "w_tilde": w_tilde, "designs": designs, "returns": fresh, "g": g,
-              "search_returns": archive.returns[index], "metrics": front_metrics(fresh),
-              "w_distance": np.abs(w_tilde - w_star).sum(-1) / 2}  # total-variation distance, in [0, 1]
-    if tied:
-        result["tied_returns"] = evaluator(w_star, designs)
-        result["tied_metrics"] = front_metrics(result["tied_returns"])
-    return result
+    tied_returns = evaluator(w_star, designs) if tied else None
+    return DesignParetoSet(index, w_star, w_tilde, designs, fresh, g, archive.returns[index], FrontMetrics.of(fresh),
+                           np.abs(w_tilde - w_star).sum(-1) / 2,  # total-variation distance, in [0, 1]
+                           tied_returns, None if tied_returns is None else FrontMetrics.of(tied_returns))
 
 
 def search_seed(evaluator: RunEvaluator, cfg: ParetoConfig, seed: int, progress=print,
-                constraints: ConstraintSet | None = None) -> dict:
+                constraints: ConstraintSet | None = None) -> SeedSearch:
     """One seed's NSGA-III search and random search, scored by both fronts (over feasible
     candidates only, with `constraints`)."""
     n_obj, dim = evaluator.robot.n_obj, evaluator.robot.design_dim
@@ -131,105 +125,29 @@ def search_seed(evaluator: RunEvaluator, cfg: ParetoConfig, seed: int, progress=
                                   constraints=constraints)
     search_s = time.perf_counter() - start
     random = evaluate_candidates(evaluator, random_x[: len(archive.returns)], n_obj, constraints)
-    return {"seed": seed, "search_s": search_s, "evaluations": len(archive.returns),
-            "feasible_evaluations": int(archive.feasible.sum()), "archive": archive, "random_archive": random,
-            "archive_front": {"nsga3": front_metrics(archive.returns[archive.feasible]),
-                              "random": front_metrics(random.returns)},
-            "design_pareto_set": {"nsga3": select_and_reevaluate(archive, w_star, evaluator, tied=True),
-                                  "random": select_and_reevaluate(random, w_star, evaluator)},
-            "total_s": time.perf_counter() - start}
+    sets = ArchiveFronts(select_and_reevaluate(archive, w_star, evaluator, tied=True),
+                         select_and_reevaluate(random, w_star, evaluator))
+    return SeedSearch(seed, search_s, len(archive.returns), int(archive.feasible.sum()), archive, random,
+                      ArchiveFronts(FrontMetrics.of(archive.returns[archive.feasible]), FrontMetrics.of(random.returns)),
+                      sets, time.perf_counter() - start)
 
 
-def design_front(run: Run, cfg: ParetoConfig, progress=print, on_seed=None) -> dict:
-    """Run the searches for every seed; returns per-seed results and a summary.
+def design_front(run: TrainedPolicy, cfg: ParetoConfig, progress=print, on_seed=None) -> ParetoResult:
+    """Run the searches for every seed.
 
     `on_seed`, if given, gets the result so far after every seed, so a caller can save it
     before the next seed starts (a search stopped later keeps the seeds already done).
     """
-    seeds = []
-    constraints = search_constraints(get_robot(run.config.robot), cfg.constraints, progress)  # before any rollout
-
-    def result() -> dict:
-        return {"config": asdict(cfg), "seeds": list(seeds), "summary": summarize(seeds),
-                "constraints": constraints.texts}
-
+    seeds: list[SeedSearch] = []
+    constraints = search_constraints(run.robot, cfg.constraints, progress)  # before any rollout
     for seed in cfg.seeds:
         evaluator = RunEvaluator(run, cfg.pop_size, cfg.trials, seed=1000 + seed, steps=cfg.steps)
         seeds.append(search_seed(evaluator, cfg, seed, progress, constraints))
-        front, dps = seeds[-1]["archive_front"], seeds[-1]["design_pareto_set"]
-        progress(f"seed {seed}: archive front hypervolume {front['nsga3']['hypervolume']:.4g} "
-                 f"(random {front['random']['hypervolume']:.4g}) | Design Pareto set "
-                 f"{dps['nsga3']['metrics']['hypervolume']:.4g} (random {dps['random']['metrics']['hypervolume']:.4g}, "
-                 f"tied w~=w* {dps['nsga3']['tied_metrics']['hypervolume']:.4g}) | {seeds[-1]['search_s']:.0f} s")
+        front, sets = seeds[-1].archive_front, seeds[-1].design_pareto_set
+        progress(f"seed {seed}: archive front hypervolume {front.nsga3.hypervolume:.4g} "
+                 f"(random {front.random.hypervolume:.4g}) | Design Pareto set "
+                 f"{sets.nsga3.metrics.hypervolume:.4g} (random {sets.random.metrics.hypervolume:.4g}, "
+                 f"tied w~=w* {sets.nsga3.tied_metrics.hypervolume:.4g}) | {seeds[-1].search_s:.0f} s")
         if on_seed is not None and len(seeds) < len(cfg.seeds):
-            on_seed(result())
-    return result()
-
-
-def seed_metrics(seed: dict) -> dict:
-    """One seed's metrics by front and method, as `summary.json` lists them."""
-    dps = seed["design_pareto_set"]
-    return {"archive_front": seed["archive_front"],
-            "design_pareto_set": {"nsga3": dps["nsga3"]["metrics"], "random": dps["random"]["metrics"],
-                                  "tied": dps["nsga3"]["tied_metrics"]}}
-
-
-def summarize(seeds: list[dict]) -> dict:
-    """Mean, standard deviation and per-seed values of every metric of every front and method."""
-    def spread(values) -> dict:
-        values = np.asarray(values, dtype=np.float64)
-        return {"mean": float(values.mean()), "std": float(values.std(ddof=1)) if len(values) > 1 else 0.0,
-                "values": values.tolist()}
-
-    per_seed = [seed_metrics(s) for s in seeds]
-    summary = {front: {method: {k: spread([m[front][method][k] for m in per_seed]) for k in METRICS}
-                       for method in methods}
-               for front, methods in per_seed[0].items()}
-    distances = np.concatenate([s["design_pareto_set"]["nsga3"]["w_distance"] for s in seeds])
-    summary["design_pareto_set"]["w_distance"] = {"mean": float(distances.mean()),
-                                                  "median": float(np.median(distances)), "max": float(distances.max())}
-    # The Design Pareto set's metrics, at the top level too, where benchmarks/run_files.py reads them.
-    summary |= {method: summary["design_pareto_set"][method] for method in ("nsga3", "random", "tied")}
-    return summary | {"search_seconds": [s["search_s"] for s in seeds]}
-
-
-def design_columns(robot, d: np.ndarray) -> dict[str, float]:
-    """A design as a designer reads it: d, each link's scale, and its capsule length in metres."""
-    scales = design_to_scales(np.asarray(d))
-    row = {f"d_{link.name}": float(v) for link, v in zip(robot.links, d)}
-    row |= {f"scale_{link.name}": float(s) for link, s in zip(robot.links, scales)}
-    row |= {f"length_m_{link.name}": float(2 * link.geom.half_length * s) for link, s in zip(robot.links, scales)}
-    return row
-
-
-def constraint_columns(g: np.ndarray | None) -> dict[str, float]:
-    """One design's constraint values `g [C]` as columns `constraint_0`, ... (satisfied where `<= 0`;
-    the texts, in this order, are in the files' `constraints`)."""
-    return {} if g is None else {f"constraint_{i}": float(v) for i, v in enumerate(g)}
-
-
-def candidate_row(robot, w_tilde: np.ndarray, design: np.ndarray, returns: np.ndarray,
-                  g: np.ndarray | None = None) -> dict[str, float]:
-    """One evaluated candidate: its w~, its design (`design_columns`), its constraint values and its returns."""
-    names = robot.objective_names
-    row = {f"w_tilde_{n}": float(v) for n, v in zip(names, w_tilde)}
-    row |= design_columns(robot, design) | constraint_columns(g)
-    return row | {f"return_{n}": float(v) for n, v in zip(names, returns)}
-
-
-def front_rows(result: dict, robot) -> list[dict]:
-    """One row per evaluation trade-off of a Design Pareto set: w*, then `candidate_row` with
-    the re-evaluated returns (for JSON and CSV)."""
-    names, g = robot.objective_names, result.get("g")
-    return [{f"w_star_{n}": float(v) for n, v in zip(names, result["w_star"][e])}
-            | candidate_row(robot, result["w_tilde"][e], result["designs"][e], result["returns"][e],
-                            None if g is None else g[e])
-            for e in range(len(result["w_star"]))]
-
-
-def archive_front_rows(archive: SearchResult, robot) -> list[dict]:
-    """One `candidate_row` per entry of the archive front, with the returns the search saw."""
-    g = archive.constraints
-    return [candidate_row(robot, archive.tradeoffs[i], archive.designs[i], archive.returns[i],
-                          None if g is None else g[i])
-            for i in archive_front(archive)]
+            on_seed(ParetoResult(cfg, list(seeds), constraints.texts))
+    return ParetoResult(cfg, seeds, constraints.texts)

@@ -16,17 +16,19 @@ are the best feasible evaluated designs.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 import torch
 
 from mocha_torch.checks import check_search_fields
+from mocha_torch.evaluation import RunEvaluator
 from mocha_torch.metrics import hypervolume
-from mocha_torch.runner.run import Run, RunEvaluator
+from mocha_torch.policy import TrainedPolicy
 from mocha_torch.search.design_front import describe_constraints, search_constraints
 from mocha_torch.search.pareto import tradeoffs_with_corners
+from mocha_torch.search.results import GeneralistResult
 from mocha_torch.search.turbo import TurboConfig, turbo_maximize
 
 TRADEOFF_SEED = 0
@@ -106,11 +108,9 @@ class DesignHypervolume:
         return torch.tensor([hypervolume(r) for r in returns], dtype=X.dtype)
 
 
-def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
+def generalist(run: TrainedPolicy, cfg: GeneralistConfig, progress=print) -> GeneralistResult:
     """TuRBO (SCBO under constraints) over designs, then the chosen designs' fronts re-evaluated."""
-    from envs import get_robot
-
-    robot = get_robot(run.config.robot)
+    robot = run.robot
     n_obj = robot.n_obj
     for name in ("tradeoffs", "front_tradeoffs"):
         if getattr(cfg, name) < n_obj:
@@ -145,11 +145,8 @@ def generalist(run: Run, cfg: GeneralistConfig, progress=print) -> dict:
     final = DesignHypervolume(RunEvaluator(run, len(chosen) * len(front_tradeoffs), cfg.trials, seed=3000 + cfg.seed,
                                            steps=cfg.front_steps), front_tradeoffs)
     fronts = dict(zip(chosen, final.fronts(np.stack([np.asarray(d, dtype=np.float64) for d in chosen.values()]))))
-    return {"config": asdict(cfg), "constraints": constraints.texts,
-            "constraint_values": {label: constraints(np.asarray(d, dtype=np.float64))[0] for label, d in chosen.items()}
-            if len(constraints) else None,
-            "search_s": search_s, "best_hypervolume_search": best_y, "feasible_evaluated": int(feasible.sum()),
-            "stopped": history.stopped, "final_length": history.length,
-            "tradeoffs": tradeoffs, "front_tradeoffs": front_tradeoffs, "designs": designs, "returns": returns,
-            "hypervolumes": history.Y.numpy(), "chosen": chosen, "fronts": fronts,
-            "front_hypervolumes": {label: hypervolume(r) for label, r in fronts.items()}}
+    values = ({label: constraints(np.asarray(d, dtype=np.float64))[0] for label, d in chosen.items()}
+              if len(constraints) else None)
+    return GeneralistResult(cfg, constraints.texts, values, search_s, best_y, int(feasible.sum()), history.stopped,
+                            history.length, tradeoffs, front_tradeoffs, designs, returns, history.Y.numpy(), chosen,
+                            fronts, {label: hypervolume(r) for label, r in fronts.items()})

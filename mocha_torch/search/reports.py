@@ -4,27 +4,22 @@ and the searches' final metrics in the run's TensorBoard log."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
-from torch.utils._pytree import tree_map
 
-from envs import get_robot
 from envs.builder import design_mjcf
-from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
-from mocha_torch.runner.run import Run
-from mocha_torch.search.design_front import (
-    archive_front_rows, constraint_columns, design_columns, front_rows, seed_metrics,
-)
-from mocha_torch.search.constraints import mirrored_links
-from mocha_torch.search.pareto import archive_front
 from envs.parametric import design_to_scales
-
-
-def _jsonable(x):
-    """`x` with its NumPy arrays and scalars as Python lists and numbers."""
-    return tree_map(lambda v: v.tolist() if isinstance(v, (np.ndarray, np.generic)) else v, x)
+from mocha_torch.columns import candidate_row, constraint_columns, design_columns
+from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
+from mocha_torch.policy import TrainedPolicy
+from mocha_torch.search.constraints import mirrored_links
+from mocha_torch.search.pareto import SearchResult, archive_front
+from mocha_torch.search.results import (
+    DesignParetoSet, GeneralistFile, GeneralistResult, ParetoFile, ParetoResult, SetFile,
+)
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
@@ -34,12 +29,33 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
         writer.writerows(rows)
 
 
-def _tensorboard(run: Run, scalars: dict[str, float]) -> None:
+def _write_json(path: Path, content) -> None:
+    path.write_text(json.dumps(content.to_json(), indent=2))
+
+
+def _tensorboard(run: TrainedPolicy, scalars: dict[str, float]) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
-    with SummaryWriter(str(run.path / "tensorboard")) as writer:
+    with SummaryWriter(str(run.dir.tensorboard)) as writer:
         for tag, value in scalars.items():
             writer.add_scalar(tag, value, run.env_steps)
+
+
+def front_rows(front: DesignParetoSet, robot) -> list[dict]:
+    """One row per evaluation trade-off of a Design Pareto set: w*, then `candidate_row` with
+    the re-evaluated returns (for JSON and CSV)."""
+    names, g = robot.objective_names, front.g
+    return [{f"w_star_{n}": float(v) for n, v in zip(names, front.w_star[e])}
+            | candidate_row(robot, front.w_tilde[e], front.designs[e], front.returns[e], None if g is None else g[e])
+            for e in range(len(front.w_star))]
+
+
+def archive_front_rows(archive: SearchResult, robot) -> list[dict]:
+    """One `candidate_row` per entry of the archive front, with the returns the search saw."""
+    g = archive.constraints
+    return [candidate_row(robot, archive.tradeoffs[i], archive.designs[i], archive.returns[i],
+                          None if g is None else g[i])
+            for i in archive_front(archive)]
 
 
 def leg_symmetry(link_names, designs: np.ndarray) -> dict | None:
@@ -57,74 +73,61 @@ def leg_symmetry(link_names, designs: np.ndarray) -> dict | None:
             "share_within_10_percent": float(np.mean(np.all(np.stack(list(gaps.values())) < 0.1, axis=0)))}
 
 
-def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
+def write_pareto(run: TrainedPolicy, result: ParetoResult, tensorboard: bool = True) -> Path:
     """Files of `RUN_DIR/pareto/` (docs/search.md) and, if `tensorboard`, the final metrics."""
-    robot = get_robot(run.config.robot)
-    out = run.path / "pareto"
-    (out / "designs").mkdir(parents=True, exist_ok=True)
-    best = max(result["seeds"], key=lambda s: s["design_pareto_set"]["nsga3"]["metrics"]["hypervolume"])
-    front = best["design_pareto_set"]["nsga3"]
+    robot, files = run.robot, run.dir.pareto
+    files.designs.mkdir(parents=True, exist_ok=True)
+    best = result.best
+    front = best.design_pareto_set.nsga3
     rows = front_rows(front, robot)
-    _write_csv(out / "front.csv", rows)
-    archive = best["archive"]
-    _write_csv(out / "archive_front.csv", archive_front_rows(archive, robot))
-    _write_csv(out / "random_front.csv", archive_front_rows(best["random_archive"], robot))  # the baseline's, alike
-    constraints = result["constraints"]
-    summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, **result["summary"],
-               "config": result["config"], "constraints": constraints, "best_seed": best["seed"],
-               "per_seed": [{"seed": s["seed"], "search_s": s["search_s"], "evaluations": s["evaluations"],
-                             "feasible_evaluations": s["feasible_evaluations"],
-                             **seed_metrics(s)} for s in result["seeds"]],
-               "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    (out / "front.json").write_text(json.dumps(_jsonable({"robot": robot.name, "objectives": robot.objective_names,
-                                                          "constraints": constraints, "front": rows}), indent=2))
-    unique = np.unique(front["designs"], axis=0)
-    for stale in (out / "designs").glob("design_*.xml"):  # from an earlier write with another best seed
+    _write_csv(files.front_csv, rows)
+    archive = best.archive
+    _write_csv(files.archive_csv, archive_front_rows(archive, robot))
+    _write_csv(files.random_csv, archive_front_rows(best.random_archive, robot))  # the baseline's, alike
+    constraints = list(result.constraints)
+    summary = result.summary
+    _write_json(files.summary, ParetoFile(robot.name, run.arch, run.env_steps, summary,
+                                          dataclasses.asdict(result.config), constraints, best.seed,
+                                          [s.figures() for s in result.seeds],
+                                          leg_symmetry(robot.design_names, front.designs)))
+    _write_json(files.front_json, SetFile(robot.name, list(robot.objective_names), constraints, rows))
+    for stale in files.design_files():  # from an earlier write with another best seed
         stale.unlink()
-    for i, d in enumerate(unique):
-        (out / "designs" / f"design_{i:03d}.xml").write_text(design_mjcf(robot, d))
+    for i, d in enumerate(np.unique(front.designs, axis=0)):
+        files.design_file(i).write_text(design_mjcf(robot, d))
     names = robot.objective_names
-    arch = "MDH" if run.config.arch == "mdh" else "MDMLP"
+    arch = "MDH" if run.arch == "mdh" else "MDMLP"
     plot_front({f"{arch} + NSGA-III archive front": archive.returns[archive_front(archive)],
-                f"{arch} + NSGA-III Design Pareto set": front["returns"],
-                "random search Design Pareto set": best["design_pareto_set"]["random"]["returns"]},
-               names, out / "front.png", title=f"{robot.name} Design Pareto front")
-    plot_link_scales(front["w_star"], design_to_scales(front["designs"]), robot.design_names, names,
-                     out / "link_scales.png")
+                f"{arch} + NSGA-III Design Pareto set": front.returns,
+                "random search Design Pareto set": best.design_pareto_set.random.returns},
+               names, files.front_png, title=f"{robot.name} Design Pareto front")
+    plot_link_scales(front.w_star, design_to_scales(front.designs), robot.design_names, names, files.link_scales_png)
     if tensorboard:
-        def mean(front_name, method, metric):
-            return summary[front_name][method][metric]["mean"]
-
-        _tensorboard(run, {"search/archive_front_hypervolume": mean("archive_front", "nsga3", "hypervolume"),
-                           "search/archive_front_spacing": mean("archive_front", "nsga3", "spacing"),
-                           "search/pareto_hypervolume": mean("design_pareto_set", "nsga3", "hypervolume"),
-                           "search/pareto_spacing": mean("design_pareto_set", "nsga3", "spacing"),
-                           "search/random_hypervolume": mean("design_pareto_set", "random", "hypervolume"),
-                           "search/tied_hypervolume": mean("design_pareto_set", "tied", "hypervolume")})
-    return out
+        fronts, sets = summary.archive_front, summary.design_pareto_set
+        _tensorboard(run, {"search/archive_front_hypervolume": fronts.nsga3.hypervolume.mean,
+                           "search/archive_front_spacing": fronts.nsga3.spacing.mean,
+                           "search/pareto_hypervolume": sets.nsga3.hypervolume.mean,
+                           "search/pareto_spacing": sets.nsga3.spacing.mean,
+                           "search/random_hypervolume": sets.random.hypervolume.mean,
+                           "search/tied_hypervolume": sets.tied.hypervolume.mean})
+    return files.path
 
 
-def write_generalist(run: Run, result: dict) -> Path:
+def write_generalist(run: TrainedPolicy, result: GeneralistResult) -> Path:
     """Files of `RUN_DIR/generalist/` (docs/search.md) and the generalist's hypervolume in TensorBoard."""
-    robot = get_robot(run.config.robot)
-    out = run.path / "generalist"
-    out.mkdir(parents=True, exist_ok=True)
+    robot, files = run.robot, run.dir.generalist
+    files.path.mkdir(parents=True, exist_ok=True)
     chosen = []
-    for label, d in result["chosen"].items():
-        slug = label.replace(" ", "_")
-        (out / f"{slug}.xml").write_text(design_mjcf(robot, d))
-        g = (result["constraint_values"] or {}).get(label)
-        chosen.append({"label": label, "hypervolume": result["front_hypervolumes"][label], **design_columns(robot, d),
+    for label, d in result.chosen.items():
+        files.design_file(label).write_text(design_mjcf(robot, d))
+        g = (result.constraint_values or {}).get(label)
+        chosen.append({"label": label, "hypervolume": result.front_hypervolumes[label], **design_columns(robot, d),
                        **constraint_columns(g), **({} if g is None else {"feasible": bool(np.all(g <= 0.0))})})
-    _write_csv(out / "designs.csv", chosen)
-    summary = {"robot": robot.name, "arch": run.config.arch, "env_steps": run.env_steps, "search_s": result["search_s"],
-               "config": result["config"], "constraints": result["constraints"],
-               "best_hypervolume_search": result["best_hypervolume_search"],
-               "stopped": result["stopped"], "final_length": result["final_length"],
-               "evaluated": len(result["designs"]), "feasible_evaluated": result["feasible_evaluated"],
-               "tradeoffs": result["tradeoffs"], "designs": chosen}
-    (out / "generalist.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    plot_fixed_design_fronts(result["fronts"], result["front_hypervolumes"], robot.objective_names, out / "fronts.png")
-    _tensorboard(run, {"search/generalist_hypervolume": result["front_hypervolumes"]["generalist"]})
-    return out
+    _write_csv(files.designs_csv, chosen)
+    _write_json(files.summary, GeneralistFile(
+        robot.name, run.arch, run.env_steps, result.search_s, dataclasses.asdict(result.config),
+        list(result.constraints), result.best_hypervolume_search, result.stopped, result.final_length,
+        len(result.designs), result.feasible_evaluated, result.tradeoffs, chosen))
+    plot_fixed_design_fronts(result.fronts, result.front_hypervolumes, robot.objective_names, files.fronts_png)
+    _tensorboard(run, {"search/generalist_hypervolume": result.front_hypervolumes["generalist"]})
+    return files.path
