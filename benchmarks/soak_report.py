@@ -69,7 +69,7 @@ def checkpoint_figures(run: Path) -> list[dict]:
             loaded = load_run(file, device="cpu")
             n_obj = loaded.critic.n_obj
             obs = torch.zeros(1, loaded.policy.actor.obs_dim)
-            action = loaded.policy([1 / n_obj] * n_obj, [0.5] * loaded.design_dim)(obs)
+            action = loaded.policy([1 / n_obj] * n_obj, [0.5] * loaded.policy.design_dim)(obs)
             out.append({"file": file.name, "iteration": loaded.iteration, "ok": bool(torch.isfinite(action).all())})
         except (ValueError, RuntimeError, OSError) as e:
             out.append({"file": file.name, "ok": False, "error": str(e)[:200]})

@@ -143,7 +143,7 @@ class RunEvaluator:
 
     def __init__(self, run: TrainedPolicy, capacity: int, trials: int, seed: int, steps: int | None = None):
         self.robot = run.robot
-        self.evaluator = PolicyEvaluator(run.policy, self.robot, capacity, trials, run.device, seed=seed, steps=steps)
+        self.evaluator = PolicyEvaluator(run.policy, self.robot, capacity, trials, run.policy.device, seed=seed, steps=steps)
         self.capacity = capacity
 
     def returns(self, tradeoffs, designs) -> np.ndarray:

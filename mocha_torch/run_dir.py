@@ -37,8 +37,9 @@ SEED_DIR = re.compile(r"seed(\d+)")
 
 
 def read_jsonl(path: str | Path) -> list[dict]:
-    """The rows of a JSON-lines file (a run's history.jsonl or system.jsonl)."""
-    return [json.loads(line) for line in read_text(path).splitlines() if line.strip()]
+    """The rows of a JSON-lines file (a run's history.jsonl or system.jsonl; a long run's history
+    may pass `files.MAX_TEXT_BYTES`)."""
+    return [json.loads(line) for line in Path(path).read_text().splitlines() if line.strip()]
 
 
 def append_jsonl(path: Path, row: dict[str, Any]) -> None:
@@ -67,24 +68,27 @@ class History:
         return [r for r in self.rows if f"{kind}/hypervolume" in r]
 
 
-def _file(name: str) -> property:
-    """The file `name` of the folder."""
-    return property(lambda self: self.path / name)
+class Folder:
+    """A folder of a run: `folder.<name>` is the path of each of its `FILES` (name -> file name)."""
+
+    FILES: dict[str, str] = {}
+
+    def __init__(self, path: str | Path):
+        self.path = Path(path)
+
+    def __getattr__(self, name: str) -> Path:
+        files = type(self).FILES
+        if name not in files:
+            raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+        return self.path / files[name]
 
 
-@dataclass(frozen=True)
-class ParetoFiles:
+class ParetoFiles(Folder):
     """RUN_DIR/pareto/ (docs/search.md)."""
 
-    path: Path
-    summary = _file("summary.json")
-    front_json = _file("front.json")
-    front_csv = _file("front.csv")
-    archive_csv = _file("archive_front.csv")
-    random_csv = _file("random_front.csv")
-    front_png = _file("front.png")
-    link_scales_png = _file("link_scales.png")
-    designs = _file("designs")
+    FILES = {"summary": "summary.json", "front_json": "front.json", "front_csv": "front.csv",
+             "archive_csv": "archive_front.csv", "random_csv": "random_front.csv", "front_png": "front.png",
+             "link_scales_png": "link_scales.png", "designs": "designs"}
 
     def design_file(self, index: int) -> Path:
         return self.designs / f"design_{index:03d}.xml"
@@ -93,14 +97,10 @@ class ParetoFiles:
         return sorted(self.designs.glob("design_*.xml"))
 
 
-@dataclass(frozen=True)
-class GeneralistFiles:
+class GeneralistFiles(Folder):
     """RUN_DIR/generalist/ (docs/search.md)."""
 
-    path: Path
-    summary = _file("generalist.json")
-    designs_csv = _file("designs.csv")
-    fronts_png = _file("fronts.png")
+    FILES = {"summary": "generalist.json", "designs_csv": "designs.csv", "fronts_png": "fronts.png"}
 
     def design_file(self, label: str) -> Path:
         return self.path / f"{label.replace(' ', '_')}.xml"
@@ -110,29 +110,24 @@ class GeneralistFiles:
         return sorted(self.path.glob("fronts*.png"), key=lambda p: (p.name != "fronts.png", p.name))
 
 
-class RunDir:
+class RunDir(Folder):
     """One run's directory. `robot`: the run's robot where the caller has it (a loaded checkpoint's
     config names it), else read once from config.json."""
 
+    FILES = {"config_file": "config.json", "history_file": "history.jsonl", "system_file": "system.jsonl",
+             "tensorboard": "tensorboard", "checkpoint": CHECKPOINT, "curves": "curves.png",
+             "explorer_page": "explorer.html"}
+
     def __init__(self, path: str | Path, robot: ParametricRobot | None = None):
-        self.path = Path(path)
+        super().__init__(path)
         if robot is not None:
             self.__dict__["robot"] = robot
 
-    def __repr__(self) -> str:
-        return f"RunDir({str(self.path)!r})"
+    def __str__(self) -> str:
+        return str(self.path)
 
     def __fspath__(self) -> str:
         return str(self.path)
-
-    # --- the files ---------------------------------------------------------------------------
-    config_file = _file("config.json")
-    history_file = _file("history.jsonl")
-    system_file = _file("system.jsonl")
-    tensorboard = _file("tensorboard")
-    checkpoint = _file(CHECKPOINT)
-    curves = _file("curves.png")
-    explorer_page = _file("explorer.html")
 
     @property
     def pareto(self) -> ParetoFiles:

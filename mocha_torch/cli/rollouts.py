@@ -50,7 +50,7 @@ def run_and_pair(args):
     tradeoff = parse_vector(args.tradeoff, "tradeoff") if args.tradeoff is not None else None
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
-    print(device_note(run.device), flush=True)
+    print(device_note(run.policy.device), flush=True)
     if args.from_set:
         design, w_tilde = set_entry(args.from_set, args.index, run.robot)
         tradeoff = w_tilde if tradeoff is None else tradeoff

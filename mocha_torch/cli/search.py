@@ -55,10 +55,10 @@ def search_run(args, cls, options: list[str], first_option: str):
         search_config(args, cls, options)
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
-    preset = preset_name(run.device)
+    preset = preset_name(run.policy.device)
     cfg = search_config(args, cls, options, preset)
     ConstraintSet(run.robot, cfg.constraints)  # refuses an unreadable one before it is printed
-    print(f"{device_note(run.device)}; budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it",
+    print(f"{device_note(run.policy.device)}; budget ({preset}): {cfg.describe()}; pass {first_option} etc. to change it",
           flush=True)
     return run, cfg
 

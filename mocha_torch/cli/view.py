@@ -68,7 +68,7 @@ def cmd_evaluate(args) -> None:
     check_rollout_options(args)
     check_device(args.device)
     run = load_run(args.run_dir, device=args.device)
-    print(device_note(run.device), flush=True)
+    print(device_note(run.policy.device), flush=True)
     mean, sem = pair_returns(run, tradeoff, design, args.trials, args.seed, args.steps)
     for name, m, e in zip(run.robot.objective_names, mean, sem):
         print(f"{name:>8}: {m:10.2f} +- {e:.2f} (standard error over {args.trials} rollouts)")

@@ -76,7 +76,7 @@ def export_bundle(run: TrainedPolicy, tradeoff, design, folder: str | Path, tria
     model = mujoco.MjModel.from_xml_string(mjcf)
     names = robot.objective_names
     bundle = {
-        "robot": robot.name, "arch": run.arch, "objectives": list(names),
+        "robot": robot.name, "arch": run.policy.arch, "objectives": list(names),
         "tradeoff": dict(zip(names, tradeoff.tolist())), "design": design_columns(robot, design),
         "observation": {"input": OBS_INPUT, "size": int(probe.shape[1]), "dtype": "float32",
                         "layout": observation_layout(model)},
@@ -88,7 +88,7 @@ def export_bundle(run: TrainedPolicy, tradeoff, design, folder: str | Path, tria
                     "trials": trials, "seed": seed, "steps": steps or robot.episode_length},
         "policy": {"parameters": sum(p.numel() for p in policy.net.parameters()),
                    "onnx_check": {"observations": len(probe), "max_abs_difference": difference}},
-        "source": {"run": str(run.path), "iteration": run.iteration, "env_steps": run.env_steps, **(source or {})},
+        "source": {"run": str(run.dir.path), "iteration": run.iteration, "env_steps": run.env_steps, **(source or {})},
         "versions": {"mocha_torch": importlib.metadata.version("mocha-torch"), **versions(),
                      "onnx": onnx.__version__, "onnxruntime": onnxruntime.__version__,
                      "onnx_opset": onnx.load_from_string(model_bytes).opset_import[0].version},

@@ -42,7 +42,7 @@ class DeployedPolicy(nn.Module):
         self.clip = normalizer.clip
         self.action_dim = actor.action_dim
         self.action_transform = run.robot.action_transform
-        if run.arch == "mlp":
+        if run.policy.arch == "mlp":
             layers = list(copy.deepcopy(actor.net))
             self.register_buffer("context", policy.params.float().cpu())  # [1, n_obj + design_dim]
         else:

@@ -4,9 +4,6 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
-
-import torch
 
 from envs.parametric import ParametricRobot
 from mocha_torch.policy.context_policy import ContextPolicy
@@ -24,21 +21,6 @@ class TrainedPolicy:
     env_steps: int
 
     @property
-    def path(self) -> Path:
-        return self.dir.path
-
-    @property
     def robot(self) -> ParametricRobot:
+        """The robot the run trained (its run directory resolved it once)."""
         return self.dir.robot
-
-    @property
-    def arch(self) -> str:
-        return self.policy.arch
-
-    @property
-    def device(self) -> torch.device:
-        return self.policy.device
-
-    @property
-    def design_dim(self) -> int:
-        return self.policy.design_dim

@@ -65,7 +65,7 @@ def rollout_trajectory(run: TrainedPolicy, tradeoff, design, steps: int | None =
         raise ValueError(f"steps must be a positive integer, got {steps}")
     robot = run.robot
     policy = run.policy(tradeoff, design)  # refuses a trade-off off the simplex, a design outside [0, 1]
-    env = RecordingEnv(robot, 1, run.device, seed)
+    env = RecordingEnv(robot, 1, run.policy.device, seed)
     env.set_designs(torch.as_tensor(design, dtype=torch.float32).reshape(1, -1))
     obs = env.reset()
     qpos, qvel, rewards = [env.qpos[0].clone()], [env.qvel[0].clone()], []

@@ -86,7 +86,7 @@ def write_pareto(run: TrainedPolicy, result: ParetoResult, tensorboard: bool = T
     _write_csv(files.random_csv, archive_front_rows(best.random_archive, robot))  # the baseline's, alike
     constraints = list(result.constraints)
     summary = result.summary
-    _write_json(files.summary, ParetoFile(robot.name, run.arch, run.env_steps, summary,
+    _write_json(files.summary, ParetoFile(robot.name, run.policy.arch, run.env_steps, summary,
                                           dataclasses.asdict(result.config), constraints, best.seed,
                                           [s.figures() for s in result.seeds],
                                           leg_symmetry(robot.design_names, front.designs)))
@@ -96,7 +96,7 @@ def write_pareto(run: TrainedPolicy, result: ParetoResult, tensorboard: bool = T
     for i, d in enumerate(np.unique(front.designs, axis=0)):
         files.design_file(i).write_text(design_mjcf(robot, d))
     names = robot.objective_names
-    arch = "MDH" if run.arch == "mdh" else "MDMLP"
+    arch = "MDH" if run.policy.arch == "mdh" else "MDMLP"
     plot_front({f"{arch} + NSGA-III archive front": archive.returns[archive_front(archive)],
                 f"{arch} + NSGA-III Design Pareto set": front.returns,
                 "random search Design Pareto set": best.design_pareto_set.random.returns},
@@ -125,7 +125,7 @@ def write_generalist(run: TrainedPolicy, result: GeneralistResult) -> Path:
                        **constraint_columns(g), **({} if g is None else {"feasible": bool(np.all(g <= 0.0))})})
     _write_csv(files.designs_csv, chosen)
     _write_json(files.summary, GeneralistFile(
-        robot.name, run.arch, run.env_steps, result.search_s, dataclasses.asdict(result.config),
+        robot.name, run.policy.arch, run.env_steps, result.search_s, dataclasses.asdict(result.config),
         list(result.constraints), result.best_hypervolume_search, result.stopped, result.final_length,
         len(result.designs), result.feasible_evaluated, result.tradeoffs, chosen))
     plot_fixed_design_fronts(result.fronts, result.front_hypervolumes, robot.objective_names, files.fronts_png)
