@@ -14,9 +14,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from mocha_torch.networks import distributions
 from mocha_torch.networks.normalizer import apply_affine
 from mocha_torch.policy import TrainedPolicy
+from mocha_torch.policy.context_policy import deterministic_action
 
 OBS_INPUT, ACTION_OUTPUT = "obs", "action"
 """The names of policy.onnx's input (raw observations `[B, obs_dim]`) and output (controls `[B, A]`)."""
@@ -52,10 +52,16 @@ class DeployedPolicy(nn.Module):
         self.net = nn.Sequential(*layers).float().cpu().eval()
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = apply_affine(obs, self.mean, self.inv_std, self.clip)
+        return self.action_transform(deterministic_action(self.normalize, self.loc, obs))
+
+    def normalize(self, obs: torch.Tensor) -> torch.Tensor:
+        return apply_affine(obs, self.mean, self.inv_std, self.clip)
+
+    def loc(self, x: torch.Tensor) -> torch.Tensor:
+        """The network's `loc` for normalised observations `x [B, obs_dim]` (and the MDMLP's context)."""
         if self.context is not None:
-            x = torch.cat([x, self.context.expand(obs.shape[0], -1)], dim=-1)
-        return self.action_transform(distributions.mode(self.net(x)))
+            x = torch.cat([x, self.context.expand(x.shape[0], -1)], dim=-1)
+        return self.net(x)
 
 
 def base_layers(params) -> list[nn.Module]:

@@ -26,6 +26,13 @@ def update_alone(normalizer: RunningMeanStd, x: Tensor, mask: Tensor | None) -> 
     normalizer.update(x, mask)
 
 
+def deterministic_action(normalize: Callable[[Tensor], Tensor], loc: Callable[[Tensor], Tensor], obs: Tensor) -> Tensor:
+    """The deterministic policy: normalise the raw `obs`, apply the network (`loc`: the Gaussian's
+    mean of each normalised observation), take the mode `tanh(loc)`. `ContextPolicy.deterministic`
+    runs it for any contexts, `export`'s `DeployedPolicy` for one context as plain layers."""
+    return distributions.mode(loc(normalize(obs)))
+
+
 class ContextPolicy:
     """`H(w, d)` for contexts `[w (n_obj), d (design_dim)]`: the actor, the running statistics of
     its observations (`normalizer`, also the critic's input statistics while training) and, for
@@ -83,8 +90,7 @@ class ContextPolicy:
     def deterministic(self, params: Any, obs: Tensor) -> Tensor:
         """The deterministic action `tanh(loc)` `[G, B, A]` for raw `obs [G, B, obs_dim]`: normalise,
         apply the actor, take the mode."""
-        loc, _ = self.actor.dist_params(params, self.normalize(obs))
-        return distributions.mode(loc)
+        return deterministic_action(self.normalize, lambda x: self.actor.dist_params(params, x)[0], obs)
 
     @torch.no_grad()
     def update_statistics(self, obs: Tensor, contexts: Tensor, mask: Tensor, update: Update = update_alone) -> None:
