@@ -35,6 +35,8 @@ import sys
 import time
 from pathlib import Path
 
+from mocha_torch.run_dir import ITERATION_KEY, RunDir
+
 HISTORY_ROWS = 400
 """Training rows kept per seed (evenly spaced); every evaluation row is kept."""
 
@@ -61,7 +63,7 @@ def train_seed(args, seed: int, run_dir: Path, train_options: list[str], deadlin
     command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--arch", args.arch, "--seed", str(seed),
                "--steps", str(args.steps), "--run-dir", str(run_dir), *(["--preset", args.preset] if args.preset else []),
                *train_options]
-    if (run_dir / "checkpoint.pt").exists():  # a stretch cut short earlier (or a crash): continue it
+    if RunDir(run_dir).checkpoint.exists():  # a stretch cut short earlier (or a crash): continue it
         command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--resume", str(run_dir),
                    "--steps", str(args.steps)]
     print("$", shlex.join(command), flush=True)
@@ -80,28 +82,24 @@ def train_seed(args, seed: int, run_dir: Path, train_options: list[str], deadlin
 
 def final_front(run_dir: Path) -> dict:
     """MOCHA's evaluation front of the run's final policy, as the training logs it (`eval_mocha`)."""
-    import torch
-
-    from envs import get_robot
     from mocha_torch.evaluation import TrainingFronts
     from mocha_torch.runner.run import load_run
 
     run = load_run(run_dir)
-    robot = get_robot(run.config.robot)
-    fronts = TrainingFronts(run.config, run.actor, run.normalizer, robot, run.device,
-                            (run.critic.n_obj, run.design_dim))
+    robot, policy = run.robot, run.policy
+    fronts = TrainingFronts(run.config, policy, robot, policy.device, (policy.n_obj, policy.design_dim))
     start = time.perf_counter()
     result = fronts("eval_mocha")
     grid = fronts.fronts["eval_mocha"].grid
     return {"run": run, "robot": robot, "result": result, "eval_s": time.perf_counter() - start,
             "tradeoffs": grid.tradeoffs.cpu().numpy(), "designs": grid.designs.cpu().numpy(),
-            "device": torch.device(run.device)}
+            "device": policy.device}
 
 
 def front_file(front: dict) -> dict:
     """The non-dominated cells of MOCHA's evaluation grid in `pareto`'s front.json format."""
     from mocha_torch.metrics import non_dominated
-    from mocha_torch.search.design_front import candidate_row
+    from mocha_torch.columns import candidate_row
 
     robot, returns = front["robot"], front["result"]["returns"]
     keep = non_dominated(returns)
@@ -110,14 +108,12 @@ def front_file(front: dict) -> dict:
             "front": rows, "cells": int(len(returns))}
 
 
-def trimmed_history(path: Path) -> list[dict]:
+def trimmed_history(run_dir: RunDir) -> list[dict]:
     """Every evaluation row and at most HISTORY_ROWS evenly spaced training rows (the last one kept)."""
-    from mocha_torch.plots import read_jsonl
-
-    rows = read_jsonl(path)
-    train = [i for i, r in enumerate(rows) if "charts/env_steps_per_s" in r]
+    rows = run_dir.history().rows
+    train = [i for i, r in enumerate(rows) if ITERATION_KEY in r]
     stride = max(1, -(-len(train) // HISTORY_ROWS))
-    kept = set(train[::stride]) | set(train[-1:]) | {i for i, r in enumerate(rows) if "charts/env_steps_per_s" not in r}
+    kept = set(train[::stride]) | set(train[-1:]) | {i for i, r in enumerate(rows) if ITERATION_KEY not in r}
     return [rows[i] for i in sorted(kept)]
 
 
@@ -146,15 +142,15 @@ def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command:
 
     front = final_front(run_dir)
     run, result = front["run"], front["result"]
-    history = trimmed_history(run_dir / "history.jsonl")
-    train_rows = [r for r in history if "charts/env_steps_per_s" in r]
+    history = trimmed_history(RunDir(run_dir))
+    train_rows = [r for r in history if ITERATION_KEY in r]
     saved_front = front_file(front)
     summary = {"robot": args.robot, "arch": args.arch, "seed": seed, "steps_budget": args.steps,
                "env_steps": run.env_steps, "iterations": run.iteration, "budget_reached": reached,
                "hypervolume": result["hypervolume"], "spacing": result["spacing"],
                "front_points": len(saved_front["front"]), "final_eval_s": front["eval_s"],
                "wall_s": train_rows[-1]["charts/wall_s"] if train_rows else None,
-               "preset": args.preset, "config": json.loads((run_dir / "config.json").read_text()),
+               "preset": args.preset, "config": RunDir(run_dir).config(),
                "card": device_name(front["device"]), "versions": versions(), "command": shlex.join(command)}
     out.mkdir(parents=True, exist_ok=True)
     for stale in ("pareto_summary.json", "pareto_front.json", "generalist.json"):  # from a --force'd earlier row
@@ -170,16 +166,17 @@ def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command:
 def search_seed(args, run_dir: Path, out: Path, summary: dict) -> None:
     """`pareto`, then `generalist`, on the seed's run; the row's files are rewritten after each, so a
     stretch that ends during the second keeps the first."""
+    pareto, generalist = RunDir(run_dir).pareto, RunDir(run_dir).generalist
     summary["search_s"] = {"pareto": search(run_dir, "pareto", args.pareto_options)}
-    summary["search"] = search_figures(json.loads((run_dir / "pareto/summary.json").read_text()))
-    for source, name in (("pareto/summary.json", "pareto_summary.json"), ("pareto/front.json", "pareto_front.json")):
-        (out / name).write_text((run_dir / source).read_text())
+    summary["search"] = search_figures(json.loads(pareto.summary.read_text()))
+    for source, name in ((pareto.summary, "pareto_summary.json"), (pareto.front_json, "pareto_front.json")):
+        (out / name).write_text(source.read_text())
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     summary["search_s"]["generalist"] = search(run_dir, "generalist", args.generalist_options)
-    generalist = (run_dir / "generalist/generalist.json").read_text()
-    summary["generalist_hypervolume"] = next(d["hypervolume"] for d in json.loads(generalist)["designs"]
+    text = generalist.summary.read_text()
+    summary["generalist_hypervolume"] = next(d["hypervolume"] for d in json.loads(text)["designs"]
                                              if d["label"] == "generalist")
-    (out / "generalist.json").write_text(generalist)
+    (out / "generalist.json").write_text(text)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
 
 
