@@ -4,13 +4,14 @@
 `path/to/robot.py:NAME` (envs/loader.py, docs/robots.md).
 """
 
+from envs.ant import ANT
 from envs.cheetah import CHEETAH
 from envs.hopper import HOPPER
 from envs.loader import SPEC_FORMAT, is_robot_file, load_robot_file
-from envs.parametric import ParametricRobot, RobotDefinitionError, StepContext, design_to_scales
+from envs.parametric import FREE, PLANAR, ParametricRobot, RobotDefinitionError, Root, StepContext, design_to_scales
 from envs.walker import WALKER
 
-ROBOTS: dict[str, ParametricRobot] = {robot.name: robot for robot in (CHEETAH, HOPPER, WALKER)}
+ROBOTS: dict[str, ParametricRobot] = {robot.name: robot for robot in (ANT, CHEETAH, HOPPER, WALKER)}
 
 
 def get_robot(name: str) -> ParametricRobot:
@@ -28,4 +29,4 @@ def get_robot(name: str) -> ParametricRobot:
                          f"robot file as {SPEC_FORMAT} (docs/robots.md)") from None
 
 
-__all__ = ["ROBOTS", "SPEC_FORMAT", "ParametricRobot", "RobotDefinitionError", "StepContext", "design_to_scales", "get_robot"]
+__all__ = ["FREE", "PLANAR", "ROBOTS", "SPEC_FORMAT", "ParametricRobot", "Root", "RobotDefinitionError", "StepContext", "design_to_scales", "get_robot"]

@@ -10,9 +10,6 @@ import torch
 
 from envs.parametric import ROOT_BODY, ParametricRobot, RobotDefinitionError, StepContext, design_to_scales
 
-DEFAULT_DENSITY = 1000.0  # MuJoCo's geom density default, kg/m^3
-
-
 def y_rotation_quat(angle_deg: float) -> list[float]:
     """Quaternion (w, x, y, z) of a rotation about the y axis."""
     half = np.deg2rad(angle_deg) / 2
@@ -44,8 +41,9 @@ def _add_links(robot: ParametricRobot, spec: mujoco.MjSpec, scales: np.ndarray, 
         pos = scale_of[link.parent] * np.asarray(link.pos)
         body = spec.body(link.parent).add_body(name=link.name, pos=pos.tolist())
         defaults = {} if link_default is None else {"default": link_default}
+        axis = {} if link.joint.axis is None else {"axis": list(link.joint.axis)}
         body.add_joint(name=link.joint.name, type=mujoco.mjtJoint.mjJNT_HINGE,
-                       range=list(link.joint.range_deg), **defaults)
+                       range=list(link.joint.range_deg), **defaults, **axis)
         g = link.geom
         geom = body.add_geom(
             name=link.name,
@@ -95,11 +93,11 @@ def _spec_at_density(robot: ParametricRobot, design: np.ndarray, density: float)
 
 @lru_cache(maxsize=None)
 def robot_density(robot: ParametricRobot) -> float:
-    """The density that gives the original robot its total mass (MuJoCo's default otherwise)."""
+    """The density that gives the original robot its total mass (`robot.density` otherwise)."""
     if robot.total_mass is None:
-        return DEFAULT_DENSITY
-    model = _spec_at_density(robot, robot.original_design(), DEFAULT_DENSITY).compile()  # exact, no XML
-    return DEFAULT_DENSITY * robot.total_mass / float(model.body_mass.sum())
+        return robot.density
+    model = _spec_at_density(robot, robot.original_design(), robot.density).compile()  # exact, no XML
+    return robot.density * robot.total_mass / float(model.body_mass.sum())
 
 
 def build_spec(robot: ParametricRobot, design) -> mujoco.MjSpec:
@@ -114,7 +112,7 @@ CHECK_WORLDS = 2  # worlds of the dummy step that check_robot gives rewards and 
 @lru_cache(maxsize=None)
 def check_robot(robot: ParametricRobot) -> None:
     """The checks that need the compiled model, run once per robot before its first model is
-    built: the base has a torso on exactly the three root joints, every named site exists, and
+    built: the base has a torso on exactly the root joints of `robot.root`, every named site exists, and
     `rewards`, `terminated` and `action_transform` return their shapes on a dummy step of
     `CHECK_WORLDS` worlds at the start state. (`ParametricRobot` checks the rest when made.)"""
     def fail(message: str):
@@ -124,15 +122,16 @@ def check_robot(robot: ParametricRobot) -> None:
     if base.body(ROOT_BODY) is None:
         fail(f"build_base() made no body named {ROOT_BODY!r}; the links hang from it")
     try:
-        model = _spec_at_density(robot, robot.original_design(), DEFAULT_DENSITY).compile()
+        model = _spec_at_density(robot, robot.original_design(), robot.density).compile()
     except ValueError as e:  # MuJoCo's compiler names the element (a repeated name, a bad size)
         fail(f"MuJoCo cannot compile the original design: {e}")
-    root = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in range(model.njnt)
-            if model.jnt_bodyid[j] == model.body(ROOT_BODY).id]
-    if model.njnt != 3 + robot.design_dim or len(root) != 3 or model.nq != model.nv:
-        fail(f"build_base() must give {ROOT_BODY!r} exactly three root joints (slide x, slide z, hinge y: "
-             f"envs.planar.add_floor_and_torso) and add no other joint; the model has {root} on the torso "
-             f"and {model.njnt} joints in all")
+    torso_joints = [j for j in range(model.njnt) if model.jnt_bodyid[j] == model.body(ROOT_BODY).id]
+    root = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) for j in torso_joints]
+    if (model.njnt != len(robot.root.joint_types) + robot.design_dim
+            or tuple(int(model.jnt_type[j]) for j in torso_joints) != robot.root.joint_types
+            or model.nq != robot.root.nq + robot.design_dim):
+        fail(f"build_base() must give {ROOT_BODY!r} exactly {robot.root.joints} (root={robot.root.name!r}) and add "
+             f"no other joint; the model has {root} on the torso and {model.njnt} joints in all")
     if model.nu != robot.design_dim:
         fail(f"build_base() adds {model.nu - robot.design_dim} actuator(s); every actuator comes from a link")
     sites = [model.site(i).name for i in range(model.nsite)]
@@ -147,9 +146,11 @@ def check_robot(robot: ParametricRobot) -> None:
     mujoco.mj_kinematics(model, data)
     qpos = torch.as_tensor(data.qpos, dtype=torch.float32).expand(n, -1)
     site_z = torch.tensor([data.site(name).xpos[2] for name in robot.sites], dtype=torch.float32)
+    root_xpos = torch.as_tensor(data.body(ROOT_BODY).xpos, dtype=torch.float32).expand(n, -1)
     ctx = StepContext(qpos_before=qpos.clone(), qpos=qpos.clone(), action=torch.zeros(n, model.nu),
                       qfrc_actuator=torch.zeros(n, model.nv), site_z=site_z.expand(n, -1).clone(),
-                      dt=float(model.opt.timestep) * robot.control_substeps)
+                      dt=float(model.opt.timestep) * robot.control_substeps, start_qpos=qpos.clone(),
+                      root_xpos_before=root_xpos.clone(), root_xpos=root_xpos.clone())
     shapes = f"N={n} worlds, nq={model.nq}, nv={model.nv}, nu={model.nu}, site_z [{n}, {len(robot.sites)}]"
     expected = {"rewards": ((n, robot.n_obj), f"[N, n_obj] = [{n}, {robot.n_obj}] (one column per objective: "
                                               f"{', '.join(robot.objective_names)})"),
@@ -178,15 +179,25 @@ def compile_design(robot: ParametricRobot, design) -> mujoco.MjModel:
 
 
 def start_qpos(robot: ParametricRobot, model: mujoco.MjModel) -> np.ndarray:
-    """The design's start `[nq]`: joints at `qpos0`, the root lifted so that the lowest of the
-    robot's start sites is `start_clearance` above the floor (the same start every episode)."""
+    """The design's start `[nq]`: the root at `qpos0`, each link joint at its `Joint.start`, the
+    root lifted so that the lowest of the robot's start sites is `start_clearance` above the
+    floor (the same start every episode)."""
+    qpos = model.qpos0.copy()
+    qpos[robot.root.nq:] += [link.joint.start for link in robot.links]
     data = mujoco.MjData(model)
-    data.qpos[:] = model.qpos0
+    data.qpos[:] = qpos
     mujoco.mj_kinematics(model, data)
     lowest = min(float(data.site(name).xpos[2]) for name in robot.start_sites)
-    qpos = model.qpos0.copy()
-    qpos[1] += robot.start_clearance - lowest
+    qpos[robot.root.height] += robot.start_clearance - lowest
     return qpos
+
+
+def root_position(model: mujoco.MjModel, qpos: np.ndarray) -> np.ndarray:
+    """The torso's world position `[3]` at `qpos`."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = qpos
+    mujoco.mj_kinematics(model, data)
+    return data.body(ROOT_BODY).xpos.copy()
 
 
 def design_mjcf(robot: ParametricRobot, design) -> str:

@@ -1,7 +1,8 @@
-"""One description of a design-parameterised planar robot, shared by every robot in `envs/`.
+"""One description of a design-parameterised robot, shared by every robot in `envs/`.
 
 A robot is a fixed base (world, floor, torso, root joints, options) plus a chain of scalable
-links. Design `d in [0, 1]^n` maps to per-link length scales `s = 0.5 + 1.5 d`; `d = 1/3` is
+links. The torso moves in the x-z plane on three root joints (`PLANAR`: the cheetah, walker and
+hopper) or freely in 3-D on one free joint (`FREE`: the ant). Design `d in [0, 1]^n` maps to per-link length scales `s = 0.5 + 1.5 d`; `d = 1/3` is
 the original robot. Scaling a link by `s` multiplies its capsule's position and half-length
 and the positions of its child bodies (the next joint anchors, or a tip body) by `s`; its own
 body position and its sites stay as they are (MOCHA's `change_link_length`, docs/fidelity.md).
@@ -10,6 +11,7 @@ Masses follow the geometry at one density for every design.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -32,11 +34,36 @@ def design_to_scales(design: np.ndarray | torch.Tensor):
 
 
 @dataclass(frozen=True)
+class Root:
+    """How the torso is joined to the world: its joints' share of `qpos` and `qvel`, where its
+    height is, and how many leading `qpos` entries (the position on the floor) observations drop."""
+
+    name: str
+    joints: str  # what build_base must give the torso, for error messages
+    joint_types: tuple[int, ...]  # mujoco.mjtJoint of each root joint, in order
+    nq: int
+    nv: int
+    height: int  # qpos index of the torso's height
+    unobserved: int  # qpos[:unobserved] is not observed
+
+
+PLANAR = Root("planar", "three root joints (slide x, slide z, hinge y: envs.planar.add_floor_and_torso)",
+              (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE),
+              nq=3, nv=3, height=1, unobserved=1)
+FREE = Root("free", "one free joint (position x, y, z, then the orientation quaternion w, x, y, z)",
+            (mujoco.mjtJoint.mjJNT_FREE,), nq=7, nv=6, height=2, unobserved=2)
+
+
+@dataclass(frozen=True)
 class Joint:
-    """A hinge joint at its body's origin; axis, damping and the rest come from the robot's defaults."""
+    """A hinge joint at its body's origin, about `axis` in its body's frame (default: the link
+    class's axis); damping and the rest come from the robot's defaults. Every episode starts
+    with it at `start` radians."""
 
     name: str
     range_deg: tuple[float, float]
+    axis: tuple[float, float, float] | None = None
+    start: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -48,6 +75,12 @@ class Capsule:
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     euler_deg: tuple[float, float, float] | None = None
     zaxis: tuple[float, float, float] | None = None
+
+    @classmethod
+    def to(cls, radius: float, end: tuple[float, float, float]) -> Capsule:
+        """The capsule from its body's origin to `end` (MJCF's `fromto="0 0 0 x y z"`)."""
+        half = tuple(0.5 * e for e in end)
+        return cls(radius, float(np.linalg.norm(half)), half, zaxis=tuple(end))
 
 
 @dataclass(frozen=True)
@@ -92,8 +125,13 @@ class StepContext:
     qpos: torch.Tensor  # [N, nq]
     action: torch.Tensor  # [N, nu], as applied to the motors
     qfrc_actuator: torch.Tensor  # [N, nv], the actuators' joint forces during the step
-    site_z: torch.Tensor  # [N, len(robot.sites)]: heights from the step's forward pass (its start state)
+    site_z: torch.Tensor  # [N, len(robot.sites)]: heights from the step's last forward pass
     dt: float  # control step in seconds
+    start_qpos: torch.Tensor  # [N, nq]: each world's start state (its design's, before any joint noise)
+    # The torso's world position as the physics last computed it: after the previous control step
+    # (the start state after a reset), and after this one (see docs/robots.md, StepContext).
+    root_xpos_before: torch.Tensor  # [N, 3]
+    root_xpos: torch.Tensor  # [N, 3]
 
 
 @dataclass(frozen=True)
@@ -119,9 +157,12 @@ class ParametricRobot:
     control_substeps: int = 1  # physics steps per control step
     link_class: str | None = None  # default class of the base (`build_base`) that link geoms and joints take
     add_contacts: Callable[[mujoco.MjSpec], None] | None = None  # explicit contact pairs
-    total_mass: float | None = None  # original robot's mass, if it sets the density (else MuJoCo's default)
+    total_mass: float | None = None  # original robot's mass, if it sets the density (else `density`)
     joint_noise: float = 0.0  # uniform reset noise on actuated joint angles, radians
     episode_length: int = 500
+    root: Root = PLANAR  # the torso's root joints
+    density: float = 1000.0  # of every geom, kg/m^3 (MuJoCo's default), unless total_mass sets it
+    qvel_obs_clip: float | None = 10.0  # observations clip qvel to +-this (None: unclipped)
     design_names: tuple[str, ...] = field(init=False)
 
     def __post_init__(self):
@@ -145,9 +186,10 @@ class ParametricRobot:
                 fail(f"link {link.name!r} has parent {link.parent!r}, which is not a known parent "
                      f"({', '.join(known)}); a link hangs from {ROOT_BODY!r} or from a link listed before it")
             low, high = link.joint.range_deg
-            if not low <= 0.0 <= high:
+            start = math.degrees(link.joint.start)
+            if not low <= start <= high:
                 fail(f"link {link.name!r}: joint {link.joint.name!r} has range {link.joint.range_deg} degrees, "
-                     f"which does not contain 0, the angle every episode starts at")
+                     f"which does not contain {start:g}, the angle every episode starts at (Joint.start)")
             known.append(link.name)
         for tip in self.tips:
             if tip.parent not in self.design_names:
@@ -159,6 +201,9 @@ class ParametricRobot:
             fail(f"objective_names {self.objective_names} repeats a name")
         if not self.start_sites:
             fail("start_sites is empty; name the site(s) whose lowest is lifted to start_clearance above the floor")
+        if not self.density > 0 or (self.qvel_obs_clip is not None and not self.qvel_obs_clip > 0):
+            fail(f"density ({self.density}) and qvel_obs_clip ({self.qvel_obs_clip}) must be positive "
+                 f"(qvel_obs_clip may be None: unclipped)")
         if self.control_substeps < 1 or self.episode_length < 1:
             fail(f"control_substeps ({self.control_substeps}) and episode_length ({self.episode_length}) must be "
                  f"positive integers")

@@ -13,7 +13,6 @@ from mocha_torch.algorithm.sampling import as_float_tensor
 from mocha_torch.sim.design_fields import compile_designs
 from mocha_torch.sim.simulator import BatchedSimulator
 
-QVEL_OBS_CLIP = 10.0
 # A state this far out is a simulation that blew up, even if it is still finite.
 DIVERGED_QPOS, DIVERGED_QVEL = 1e4, 1e4
 
@@ -58,15 +57,18 @@ class MochaEnv:
         self.num_worlds = num_worlds
         self.generator = torch.Generator(device=self.device).manual_seed(seed)
         n, nq = num_worlds, self.sim.nq
-        # Joint noise is uniform over [-noise, noise] within the joint's range, so no world
-        # starts exactly on a limit (a knife edge where float32 and float64 disagree).
-        low, high = (torch.as_tensor(self.sim.base_model.jnt_range[3:, i], dtype=torch.float32, device=self.device)
-                     for i in (0, 1))
+        # Joint noise is uniform over [-noise, noise] about the start angle within the joint's
+        # range, so no world starts exactly on a limit (a knife edge where float32 and float64 disagree).
+        start = np.array([link.joint.start for link in robot.links])
+        low, high = (torch.as_tensor(self.sim.base_model.jnt_range[len(robot.root.joint_types):, i] - start,
+                                     dtype=torch.float32, device=self.device) for i in (0, 1))
         self.noise_low = torch.clamp(low, min=-robot.joint_noise)
         self.noise_high = torch.clamp(high, max=robot.joint_noise)
         self.episode_step = torch.zeros(n, dtype=torch.long, device=self.device)
         self.designs = torch.zeros(n, robot.design_dim, device=self.device)
         self.start_qpos = torch.zeros(n, nq, device=self.device)
+        self.start_root_xpos = torch.zeros(n, 3, device=self.device)
+        self.root_xpos = torch.zeros(n, 3, device=self.device)  # StepContext.root_xpos_before of the next step
         self.site_ids = torch.tensor([self.sim.base_model.site(name).id for name in robot.sites],
                                      dtype=torch.long, device=self.device)
         self.set_designs(torch.as_tensor(robot.original_design(), dtype=torch.float32).expand(n, -1))
@@ -81,7 +83,7 @@ class MochaEnv:
 
     @property
     def obs_dim(self) -> int:
-        return self.sim.nq - 1 + self.sim.nv
+        return self.sim.nq - self.robot.root.unobserved + self.sim.nv
 
     @property
     def action_dim(self) -> int:
@@ -124,23 +126,29 @@ class MochaEnv:
         # in place: a captured rollout (TrainConfig.speed.collect_cuda_graph) reads these addresses
         self.designs.copy_(d)
         self.start_qpos.copy_(torch.as_tensor(batch.start_qpos, dtype=torch.float32, device=self.device)[inverse])
+        self.start_root_xpos.copy_(torch.as_tensor(batch.start_root_xpos, dtype=torch.float32,
+                                                   device=self.device)[inverse])
 
     def reset(self, noise: torch.Tensor | None = None) -> torch.Tensor:
         """Restart every world with its design; returns `obs [N, obs_dim]`. `noise`: the uniform draw
-        `[N, nq - 3]` of the start's joint noise (default: from this env's generator)."""
+        `[N, nq - root nq]` of the start's joint noise, one per link joint (default: from this env's
+        generator)."""
         if noise is not None:
-            self._check_tensor(noise, "noise", self.reset_noise_shape, "(num_worlds, nq - 3)",
-                               "draw it uniformly in [0, 1)")
+            self._check_tensor(noise, "noise", self.reset_noise_shape, self._noise_dims, "draw it uniformly in [0, 1)")
         self._reset_worlds(torch.ones(self.num_worlds, dtype=torch.bool, device=self.device), noise)
         self.sim.overflow.zero_()
         return self.observe()
 
     @property
     def reset_noise_shape(self) -> tuple[int, int]:
-        return self.num_worlds, self.sim.nq - 3
+        return self.num_worlds, self.sim.nq - self.robot.root.nq
+
+    @property
+    def _noise_dims(self) -> str:
+        return f"(num_worlds, nq - {self.robot.root.nq})"
 
     def reset_noise(self, out: torch.Tensor | None = None) -> torch.Tensor:
-        """The uniform draw `[N, nq - 3]` that one step's automatic resets use, from this env's
+        """The uniform draw `[N, nq - root nq]` that one step's automatic resets use, from this env's
         generator (a rollout may draw its steps' noise ahead: `step(..., reset_noise=)`)."""
         return torch.rand(self.reset_noise_shape, generator=self.generator, device=self.device, out=out)
 
@@ -148,10 +156,11 @@ class MochaEnv:
         """Start state plus uniform joint noise for the worlds in `mask [N]` (no host sync)."""
         u = self.reset_noise() if u is None else u
         qpos = self.start_qpos.clone()
-        qpos[:, 3:] += self.noise_low + u * (self.noise_high - self.noise_low)
+        qpos[:, self.robot.root.nq:] += self.noise_low + u * (self.noise_high - self.noise_low)
         m = mask[:, None]
         sim = self.sim
         sim.qpos.copy_(torch.where(m, qpos, sim.qpos))
+        self.root_xpos.copy_(torch.where(m, self.start_root_xpos, self.root_xpos))
         sim.qvel.masked_fill_(m, 0.0)
         sim.qacc_warmstart.masked_fill_(m, 0.0)
         sim.ctrl.masked_fill_(m, 0.0)
@@ -159,8 +168,11 @@ class MochaEnv:
         self.episode_step.masked_fill_(mask, 0)
 
     def observe(self) -> torch.Tensor:
-        """`[qpos[1:], clip(qvel, -10, 10)]`, `[N, obs_dim]`."""
-        return torch.cat([self.sim.qpos[:, 1:], self.sim.qvel.clamp(-QVEL_OBS_CLIP, QVEL_OBS_CLIP)], dim=-1)
+        """`[qpos[unobserved:], qvel]`, `[N, obs_dim]`: the planar robots' `[qpos[1:], clip(qvel,
+        -10, 10)]`, the ant's `[qpos[2:], qvel]` (`ParametricRobot.root`, `qvel_obs_clip`)."""
+        clip, qvel = self.robot.qvel_obs_clip, self.sim.qvel
+        qvel = qvel if clip is None else qvel.clamp(-clip, clip)
+        return torch.cat([self.sim.qpos[:, self.robot.root.unobserved:], qvel], dim=-1)
 
     # --- checkpointing ----------------------------------------------------------------------
     def state_dict(self) -> dict[str, torch.Tensor]:
@@ -168,13 +180,16 @@ class MochaEnv:
         sim = self.sim
         return {"designs": self.designs.clone(), "qpos": sim.qpos.clone(), "qvel": sim.qvel.clone(),
                 "qacc_warmstart": sim.qacc_warmstart.clone(), "time": sim.time.clone(),
-                "episode_step": self.episode_step.clone(), "generator": self.generator.get_state()}
+                "root_xpos": self.root_xpos.clone(), "episode_step": self.episode_step.clone(),
+                "generator": self.generator.get_state()}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> torch.Tensor:
         """Restore `state_dict()`; returns the current observation."""
         self.set_designs(state["designs"])
         for name in ("qpos", "qvel", "qacc_warmstart", "time"):
             getattr(self.sim, name).copy_(state[name])
+        if "root_xpos" in state:  # older checkpoints lack it: only the ant's rewards read it
+            self.root_xpos.copy_(state["root_xpos"])
         self.episode_step.copy_(state["episode_step"])
         self.generator.set_state(state["generator"])
         return self.observe()
@@ -199,7 +214,8 @@ class MochaEnv:
         qpos = self.sim.qpos
         ctx = StepContext(
             qpos_before=qpos_before, qpos=qpos, action=action, qfrc_actuator=self.sim.qfrc_actuator,
-            site_z=self.sim.site_xpos[:, self.site_ids, 2], dt=self.sim.control_dt,
+            site_z=self.sim.site_xpos[:, self.site_ids, 2], dt=self.sim.control_dt, start_qpos=self.start_qpos,
+            root_xpos_before=self.root_xpos.clone(), root_xpos=self.sim.root_xpos,
         )
         diverged = ~(torch.isfinite(qpos).all(-1) & torch.isfinite(self.sim.qvel).all(-1))
         diverged |= (qpos.abs() > DIVERGED_QPOS).any(-1) | (self.sim.qvel.abs() > DIVERGED_QVEL).any(-1)
@@ -208,6 +224,7 @@ class MochaEnv:
         self.episode_step += 1
         truncated = (self.episode_step >= self.robot.episode_length) & ~terminated
         final_obs = torch.where(diverged[:, None], 0.0, self.observe())
+        self.root_xpos.copy_(self.sim.root_xpos)
         self._reset_worlds(terminated | truncated, reset_noise)
         info = {"final_obs": final_obs, "diverged": diverged}
         return self.observe(), rewards, terminated, truncated, info
@@ -220,7 +237,7 @@ class MochaEnv:
         self._check_tensor(actions, "actions", (self.num_worlds, self.action_dim), "(num_worlds, action_dim)",
                            "check the policy's outputs (observation normaliser, exploding weights)")
         if reset_noise is not None:
-            self._check_tensor(reset_noise, "reset_noise", self.reset_noise_shape, "(num_worlds, nq - 3)",
+            self._check_tensor(reset_noise, "reset_noise", self.reset_noise_shape, self._noise_dims,
                                "draw it with env.reset_noise()")
 
     def _check_tensor(self, value, name: str, expected: tuple[int, ...], dims: str, fix: str) -> None:

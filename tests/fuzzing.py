@@ -66,7 +66,7 @@ ROBOT_FILES = st.sampled_from([b"", b"R = 5", b"raise RuntimeError('broken robot
                                b"\xff\xfe", b"R = None", b"1 / 0"])
 """What the robot file `{tmp}/robot.py` of ROBOTS holds: nothing that defines a robot."""
 ROBOTS = st.one_of(st.just("cheetah"), st.sampled_from([
-    "walker", "hopper", "ant", "", "CHEETAH", " cheetah", "\udcff", ":R", "{tmp}/a-file:R", "{tmp}/missing.py:R",
+    "walker", "hopper", "spider", "", "CHEETAH", " cheetah", "\udcff", ":R", "{tmp}/a-file:R", "{tmp}/missing.py:R",
     "{tmp}/robot.py", "{tmp}/robot.py:R", "{tmp}/robot.py:", "{tmp}/robot.py:\udcff", "{tmp}/robot.py:R:S",
     "{tmp}/binary:R"]))
 """A robot argument: mostly the tiny run's, else another, an unknown one or a robot file that defines none."""

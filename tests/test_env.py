@@ -119,8 +119,8 @@ def test_bad_input_gets_a_clear_error(env, bad, error, message):
 
 
 def test_unknown_robot_and_device():
-    with pytest.raises(ValueError, match="unknown robot 'ant'"):
-        mt.make_env("ant", num_worlds=2)
+    with pytest.raises(ValueError, match="unknown robot 'spider'"):
+        mt.make_env("spider", num_worlds=2)
     if not torch.cuda.is_available():
         with pytest.raises(ValueError, match="torch sees no GPU"):
             mt.make_env("cheetah", num_worlds=2, device="cuda")

@@ -68,7 +68,7 @@ def raises_clearly(call, *names: str):
     return result
 
 
-MAKE_ENV = {"robot": (st.sampled_from(["cheetah", "walker", "ant", "", "\udcff", "x.py:R", None, 3, b"cheetah",
+MAKE_ENV = {"robot": (st.sampled_from(["cheetah", "walker", "spider", "", "\udcff", "x.py:R", None, 3, b"cheetah",
                                        ["cheetah"], 2.5]), ("robot",)),
             "num_worlds": (st.one_of(st.integers(1, 2), st.sampled_from([0, -1, 2.5, True, None, "2", math.nan,
                                                                           2**31, 2**63, 2**64, np.int64(2)])),

@@ -160,8 +160,8 @@ T, E, V, X, G = "CLI train", "CLI evaluate", "CLI render, gallery", "CLI export"
 
 CASES: list[Case] = [
     # --- mocha-torch train -------------------------------------------------------------------
-    cli(T, "train ant", "exit 2", "unknown robot 'ant'",
-        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
+    cli(T, "train spider", "exit 2", "unknown robot 'spider'",
+        "choose one of: ant, cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
     cli(T, "train {tmp}/hopper.py", "exit 2", "names a file but not the robot in it",
         "write path/to/robot.py:NAME, NAME being the ParametricRobot it defines"),
     cli(T, "train {tmp}/hopper.py:HOPPER", "exit 2", "start site 'heel' does not exist",
@@ -390,8 +390,8 @@ CASES: list[Case] = [
     cli(E, f"evaluate {{run}} --design {D6} --tradeoff {W3} --seed 18446744073709551616", "exit 1",
         "--seed 18446744073709551616 is too large", "at most 2147483647", fuzzed=True),
     # --- mocha-torch export-design -----------------------------------------------------------
-    cli("CLI export-design", "export-design ant --design 0.5", "exit 2", "unknown robot 'ant'",
-        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
+    cli("CLI export-design", "export-design spider --design 0.5", "exit 2", "unknown robot 'spider'",
+        "choose one of: ant, cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME"),
     cli("CLI export-design", "export-design cheetah --design 0.5,0.5", "exit 1", "got shape (2,)",
         "cheetah designs have 6 entries (fthigh, fshin, ffoot, bthigh, bshin, bfoot)"),
     cli("CLI export-design", "export-design cheetah --design 1.5,0,0,0,0,0", "exit 1", "is outside [0, 1]",
@@ -424,8 +424,8 @@ CASES: list[Case] = [
         "here)", "pip install 'mocha-torch[export]'", lambda fx: importlib.import_module("mocha_torch.export"),
         without=("onnxruntime",)),
     # --- Gymnasium API (mocha_torch.gym) ------------------------------------------------------
-    api(G, 'mocha_torch.gym.make("ant")', "ValueError", "unknown robot 'ant'", "choose one of: cheetah, hopper, walker",
-        lambda fx: mg.make("ant")),
+    api(G, 'mocha_torch.gym.make("spider")', "ValueError", "unknown robot 'spider'", "choose one of: ant, cheetah, hopper, walker",
+        lambda fx: mg.make("spider")),
     api(G, 'mocha_torch.gym.make("cheetah", design=[1.5] * 6)', "ValueError", "is outside [0, 1]",
         "clip it to [0, 1] (d = 1/3 is the original robot)", lambda fx: mg.make("cheetah", design=[1.5] * 6)),
     api(G, 'gymnasium.make("mocha/Walker-v0", design=[0.5] * 5)', "ValueError", "walker designs have 6 entries",
@@ -474,9 +474,9 @@ CASES: list[Case] = [
     api("device", 'mt.load_run(RUN_DIR, device="cuda")', "ValueError", "torch sees no GPU", "use device='cpu'",
         lambda fx: mt.load_run(fx.run_dir, device="cuda"), gpu_less=True),
     # --- Python API --------------------------------------------------------------------------
-    api("Python API", 'mt.make_env("ant", 2)', "ValueError", "unknown robot 'ant'",
-        "choose one of: cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME",
-        lambda fx: mt.make_env("ant", 2)),
+    api("Python API", 'mt.make_env("spider", 2)', "ValueError", "unknown robot 'spider'",
+        "choose one of: ant, cheetah, hopper, walker, or load your own robot file as path/to/robot.py:NAME",
+        lambda fx: mt.make_env("spider", 2)),
     api("Python API", 'mt.make_env("cheetah", 0)', "ValueError", "num_worlds must be a positive integer, got 0",
         "must be a positive integer",
         lambda fx: mt.make_env("cheetah", 0)),

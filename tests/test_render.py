@@ -159,7 +159,7 @@ def test_bad_video_options_get_a_clear_error(trajectory, tmp_path, args, message
 
 def test_a_saved_trajectory_is_checked_when_loaded(trajectory, tmp_path):
     dataclasses.replace(trajectory, robot="dog").save(tmp_path / "dog.npz")
-    with pytest.raises(ValueError, match="unknown robot 'dog'; choose one of: cheetah, hopper, walker"):
+    with pytest.raises(ValueError, match="unknown robot 'dog'; choose one of: ant, cheetah, hopper, walker"):
         Trajectory.load(tmp_path / "dog.npz")
     np.savez(tmp_path / "other.npz", qpos=trajectory.qpos)
     with pytest.raises(ValueError, match="not a trajectory of mocha-torch render .it lacks robot, design"):

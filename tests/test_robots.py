@@ -165,9 +165,9 @@ def test_original_hopper_is_dm_controls():
 
 
 def test_unknown_robot_names_the_known_ones():
-    with pytest.raises(ValueError, match="unknown robot 'ant'; choose one of: cheetah, hopper, walker, or load your "
+    with pytest.raises(ValueError, match="unknown robot 'spider'; choose one of: ant, cheetah, hopper, walker, or load your "
                                          "own robot file as path/to/robot.py:NAME"):
-        get_robot("ant")
+        get_robot("spider")
 
 
 @pytest.mark.parametrize("design, message", [

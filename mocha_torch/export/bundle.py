@@ -13,7 +13,7 @@ import torch
 
 from envs import get_robot
 from envs.builder import check_design, design_mjcf
-from mocha_torch.env import QVEL_OBS_CLIP
+from envs.parametric import ParametricRobot
 from mocha_torch.export.policy import (ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes,
                                        probe_observations)
 from mocha_torch.runner.run import Run, pair_returns
@@ -40,15 +40,17 @@ def check_folder(folder: str | Path) -> Path:
     return folder
 
 
-def observation_layout(model: mujoco.MjModel) -> list[str]:
-    """What each observation entry is: `qpos[i] joint` for i >= 1, then `qvel[i] joint` (clipped)."""
+def observation_layout(robot: ParametricRobot, model: mujoco.MjModel) -> list[str]:
+    """What each observation entry is: `qpos[i] joint` for the observed i (the planar robots' from 1,
+    the ant's from 2), then `qvel[i] joint` (clipped where the robot clips them)."""
     qpos, qvel = [], []
     for j in range(model.njnt):
         name = model.joint(j).name
         for names, size in zip((qpos, qvel), SIZES.get(model.jnt_type[j], (1, 1))):
             names += [name if size == 1 else f"{name}[{k}]" for k in range(size)]
-    return ([f"qpos[{i}] {n}" for i, n in enumerate(qpos)][1:]
-            + [f"qvel[{i}] {n}, clipped to +-{QVEL_OBS_CLIP:g}" for i, n in enumerate(qvel)])
+    clip = "" if robot.qvel_obs_clip is None else f", clipped to +-{robot.qvel_obs_clip:g}"
+    return ([f"qpos[{i}] {n}" for i, n in enumerate(qpos)][robot.root.unobserved:]
+            + [f"qvel[{i}] {n}{clip}" for i, n in enumerate(qvel)])
 
 
 def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 16, seed: int = 0,
@@ -79,7 +81,7 @@ def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 
         "robot": robot.name, "arch": run.config.arch, "objectives": list(names),
         "tradeoff": dict(zip(names, tradeoff.tolist())), "design": design_columns(robot, design),
         "observation": {"input": OBS_INPUT, "size": int(probe.shape[1]), "dtype": "float32",
-                        "layout": observation_layout(model)},
+                        "layout": observation_layout(robot, model)},
         "action": {"output": ACTION_OUTPUT, "size": policy.action_dim, "range": [-1.0, 1.0],
                    "actuators": [model.actuator(i).name for i in range(model.nu)]},
         "control_dt": float(model.opt.timestep) * robot.control_substeps,

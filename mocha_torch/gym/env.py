@@ -13,16 +13,17 @@ from gymnasium import spaces  # noqa: E402
 
 from envs import get_robot  # noqa: E402
 from envs.builder import check_design, design_mjcf  # noqa: E402
-from mocha_torch.env import QVEL_OBS_CLIP, MochaEnv, SimConfig  # noqa: E402
+from mocha_torch.env import MochaEnv, SimConfig  # noqa: E402
 from mocha_torch.render.trajectory import RecordingEnv  # noqa: E402
 
 RENDER_MODES = ["rgb_array"]
 
 
 def world_spaces(env: MochaEnv) -> tuple[spaces.Box, spaces.Box, spaces.Box]:
-    """One world's observation space (`qpos[1:]` unbounded, `qvel` clipped), action space
-    (`[-1, 1]` per motor) and reward space (one unbounded entry per objective)."""
-    high = np.concatenate([np.full(env.sim.nq - 1, np.inf), np.full(env.sim.nv, QVEL_OBS_CLIP)]).astype(np.float32)
+    """One world's observation space (the observed `qpos` unbounded, `qvel` clipped where the robot
+    clips them), action space (`[-1, 1]` per motor) and reward space (one unbounded entry per objective)."""
+    clip = env.robot.qvel_obs_clip or np.inf
+    high = np.concatenate([np.full(env.obs_dim - env.sim.nv, np.inf), np.full(env.sim.nv, clip)]).astype(np.float32)
     return (spaces.Box(-high, high, dtype=np.float32), spaces.Box(-1.0, 1.0, (env.action_dim,), np.float32),
             spaces.Box(-np.inf, np.inf, (env.n_obj,), np.float32))
 

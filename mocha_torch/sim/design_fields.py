@@ -15,7 +15,7 @@ import numpy as np
 from mujoco_warp._src import types as mjw_types
 from mujoco_warp._src import warp_util
 
-from envs.builder import compile_design, start_qpos
+from envs.builder import compile_design, root_position, start_qpos
 from envs.parametric import ParametricRobot
 
 # Fields a design changes that MuJoCo Warp cannot batch, with why that is harmless.
@@ -79,16 +79,19 @@ class DesignBatch:
 
     fields: dict[str, np.ndarray]  # name -> [M, *per-world shape] (float64)
     start_qpos: np.ndarray  # [M, nq]
+    start_root_xpos: np.ndarray  # [M, 3]: the torso's world position at the start
 
 
 def compile_designs(robot: ParametricRobot, designs: np.ndarray) -> DesignBatch:
     """Compile each design with C MuJoCo and collect its batched fields and start state."""
     names = design_fields(robot)
     values = {name: [] for name in names}
-    qpos = []
+    qpos, root_xpos = [], []
     for design in designs:
         model = compile_design(robot, design)
         for name in names:
             values[name].append(np.asarray(getattr(model, name), dtype=np.float64))
         qpos.append(start_qpos(robot, model))
-    return DesignBatch(fields={name: np.stack(v) for name, v in values.items()}, start_qpos=np.stack(qpos))
+        root_xpos.append(root_position(model, qpos[-1]))
+    return DesignBatch(fields={name: np.stack(v) for name, v in values.items()}, start_qpos=np.stack(qpos),
+                       start_root_xpos=np.stack(root_xpos))

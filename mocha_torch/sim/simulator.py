@@ -17,7 +17,7 @@ import torch
 import warp as wp
 
 from envs.builder import compile_design
-from envs.parametric import ParametricRobot
+from envs.parametric import ROOT_BODY, ParametricRobot
 from mocha_torch.sim import MAX_COUNT
 from mocha_torch.sim.design_fields import DesignBatch, design_fields
 from mocha_torch.sim.warp_runtime import init_warp
@@ -28,8 +28,8 @@ EXPECTED_OVERFLOWS = mjw.OverflowType.ITERATIONS | mjw.OverflowType.LS_ITERATION
 FATAL_OVERFLOWS = int(mjw.OverflowType.ALL) & ~int(EXPECTED_OVERFLOWS)
 
 # Most contacts MuJoCo generates for one pair of geoms, by (sorted) geom types.
-_CAPSULE, _PLANE = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_PLANE
-_MAX_CONTACTS = {(_PLANE, _CAPSULE): 2, (_CAPSULE, _CAPSULE): 2}
+_CAPSULE, _PLANE, _SPHERE = mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_SPHERE
+_MAX_CONTACTS = {(_PLANE, _CAPSULE): 2, (_CAPSULE, _CAPSULE): 2, (_PLANE, _SPHERE): 1}
 _MAX_CONTACTS_OTHER = 8
 
 
@@ -53,11 +53,12 @@ def contact_capacity(model: mujoco.MjModel) -> ContactCapacity:
             pairs.append((g1, g2, max(model.geom_condim[g1], model.geom_condim[g2])))
     pairs += [(model.pair_geom1[i], model.pair_geom2[i], model.pair_dim[i]) for i in range(model.npair)]
     nconmax, rows = 0, int(np.sum(model.jnt_limited))
+    elliptic = model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC
     for g1, g2, condim in pairs:
         types = tuple(sorted((int(model.geom_type[g1]), int(model.geom_type[g2]))))
         n = _MAX_CONTACTS.get(types, _MAX_CONTACTS_OTHER)
         nconmax += n
-        rows += n * max(1, 2 * (int(condim) - 1))  # pyramidal friction cone rows per contact
+        rows += n * (int(condim) if elliptic else max(1, 2 * (int(condim) - 1)))  # friction cone rows per contact
     return ContactCapacity(nconmax=max(nconmax, 1), njmax=max(rows, 1))
 
 
@@ -102,10 +103,12 @@ class BatchedSimulator:
         self.ctrl = wp.to_torch(self.data.ctrl)  # [N, nu]
         self.qacc_warmstart = wp.to_torch(self.data.qacc_warmstart)  # [N, nv]
         self.time = wp.to_torch(self.data.time)  # [N]
-        # From the last substep's forward pass: the actuators' joint forces and the site positions
-        # of the state that substep started from (as after C MuJoCo's mj_step).
+        # From the last substep's last forward pass (as after C MuJoCo's mj_step): the actuators'
+        # joint forces and the positions of the state that substep started from (Euler) or of
+        # its last Runge-Kutta stage (RK4).
         self.qfrc_actuator = wp.to_torch(self.data.qfrc_actuator)  # [N, nv]
         self.site_xpos = wp.to_torch(self.data.site_xpos)  # [N, nsite, 3]
+        self.root_xpos = wp.to_torch(self.data.xpos)[:, self.base_model.body(ROOT_BODY).id]  # [N, 3], the torso's
         self.overflow = wp.to_torch(self.data.overflow)  # [N] bitmask, sticky until we clear it
         self._graph = None
         self._warp_stream = None  # this simulator's own: several simulators' steps may overlap
