@@ -11,10 +11,15 @@ from envs.parametric import design_to_scales
 RNG = np.random.default_rng(1)
 # fractions of the box: both corners and six random designs, the same for every robot's width
 DESIGNS = [np.zeros(6), np.ones(6), *RNG.random((6, 6))]
+NAMES = sorted(ROBOTS, key=lambda name: (name == "ant", name))  # the ant last: the others draw from RNG as before
+# the ant's two more columns: corners where the others are, then random
+WIDER = [np.zeros(2), np.ones(2), *np.random.default_rng(2).random((6, 2))]
 
 
 def sized(design: np.ndarray, robot) -> np.ndarray:
-    """`design` cut to the robot's design dimension."""
+    """`design` cut to the robot's design dimension (the ant's 8: its WIDER columns appended)."""
+    if robot.design_dim > len(design):
+        design = np.concatenate([design, WIDER[next(i for i, d in enumerate(DESIGNS) if d is design)]])
     return design[: robot.design_dim]
 
 
@@ -29,7 +34,7 @@ def kinematics(model):
     return data
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", NAMES)
 @pytest.mark.parametrize("design", DESIGNS, ids=lambda d: ",".join(f"{x:.2f}" for x in d))
 def test_a_link_scales_its_capsule_and_its_children_positions(name, design):
     """MOCHA's `change_link_length`: a link's capsule position and half-length and its child
@@ -53,7 +58,7 @@ def test_a_link_scales_its_capsule_and_its_children_positions(name, design):
                                    rtol=1e-5)
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", NAMES)
 def test_mass_grows_with_capsule_volume_at_constant_density(name):
     robot = get_robot(name)
     densities = []
@@ -61,7 +66,8 @@ def test_mass_grows_with_capsule_volume_at_constant_density(name):
         model = compile_design(robot, design)
         capsules = model.geom_type == mujoco.mjtGeom.mjGEOM_CAPSULE
         r, h = model.geom_size[capsules, 0], model.geom_size[capsules, 1]
-        volume = np.sum(np.pi * r**2 * 2 * h + 4 / 3 * np.pi * r**3)
+        spheres = model.geom_size[model.geom_type == mujoco.mjtGeom.mjGEOM_SPHERE, 0]  # the ant's torso
+        volume = np.sum(np.pi * r**2 * 2 * h + 4 / 3 * np.pi * r**3) + np.sum(4 / 3 * np.pi * spheres**3)
         densities.append(model.body_mass.sum() / volume)
     assert np.allclose(densities, densities[0], rtol=1e-5)
     light, heavy = compile_design(robot, np.zeros(robot.design_dim)), compile_design(robot, np.ones(robot.design_dim))
@@ -124,7 +130,7 @@ def test_original_walker_is_the_authors():
     assert heights["rfoot"] == heights["lfoot"] == pytest.approx(-1.25) and heights["head"] == pytest.approx(0.3)
 
 
-@pytest.mark.parametrize("name", sorted(ROBOTS))
+@pytest.mark.parametrize("name", NAMES)
 def test_exported_mjcf_compiles_to_the_same_model(name):
     robot = get_robot(name)
     design = RNG.random(robot.design_dim)

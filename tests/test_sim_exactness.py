@@ -25,14 +25,21 @@ from envs.builder import compile_design, design_mjcf
 from mocha_torch.env import MochaEnv, SimConfig
 from mocha_torch.sim.design_fields import UNBATCHABLE_OK
 
-STEPS = 100
+STEPS = {"ant": 40}  # control steps; 100 for the others (the ant's is 5 RK4 steps of 4 stages each)
 RNG = np.random.default_rng(7)
-# two original worlds (their drift sets the tolerance), the two corners, five random designs;
-# a robot with fewer design dimensions takes the first columns
-DESIGNS = np.concatenate([np.full((2, 6), 1 / 3), np.zeros((1, 6)), np.ones((1, 6)), RNG.random((5, 6))]).astype(np.float32)
+
+
+def box_designs(rng, width: int) -> np.ndarray:
+    """Two original worlds (their drift sets the tolerance), the two corners, five random designs."""
+    return np.concatenate([np.full((2, width), 1 / 3), np.zeros((1, width)), np.ones((1, width)),
+                           rng.random((5, width))]).astype(np.float32)
+
+
+# a robot with fewer design dimensions takes the first columns; the ant's two more come from their own draw
+DESIGNS = np.concatenate([box_designs(RNG, 6), box_designs(np.random.default_rng(8), 2)], axis=1)
 N = len(DESIGNS)
 N_ORIGINAL = 2
-ROBOT_NAMES = ["cheetah", "hopper", "walker"]
+ROBOT_NAMES = ["cheetah", "hopper", "walker", "ant"]
 
 
 def designs_of(robot) -> np.ndarray:
@@ -87,7 +94,7 @@ def drift(robot, env, teacher_forced: bool, actions: np.ndarray) -> np.ndarray:
     for data, q in zip(datas, start):
         data.qpos[:] = q
     sim, worst = env.sim, np.zeros(N)
-    for t in range(STEPS):
+    for t in range(len(actions)):
         if teacher_forced:
             for view, attr in ((sim.qpos, "qpos"), (sim.qvel, "qvel"), (sim.qacc_warmstart, "qacc_warmstart")):
                 view.copy_(torch.as_tensor(np.stack([getattr(d, attr) for d in datas])))
@@ -96,8 +103,7 @@ def drift(robot, env, teacher_forced: bool, actions: np.ndarray) -> np.ndarray:
         sim.step()
         for i, (model, data) in enumerate(zip(models, datas)):
             data.ctrl[:] = ctrl[i].numpy()
-            for _ in range(robot.control_substeps):
-                mujoco.mj_step(model, data)
+            mujoco.mj_step(model, data, nstep=robot.control_substeps)
             worst[i] = max(worst[i], np.abs(data.qpos - sim.qpos[i].double().numpy()).max())
     return worst
 
@@ -105,12 +111,26 @@ def drift(robot, env, teacher_forced: bool, actions: np.ndarray) -> np.ndarray:
 CASES = [(name, True) for name in ROBOT_NAMES]
 
 
+@dataclasses.dataclass
+class Case:
+    robot: object
+    teacher: bool
+    actions: np.ndarray  # [steps, N, nu]
+    errors: np.ndarray | None = None  # the batched env's drift as it is, per design: computed once
+
+    def drift(self) -> np.ndarray:
+        if self.errors is None:
+            self.errors = drift(self.robot, make(self.robot), self.teacher, self.actions)
+        return self.errors
+
+
 @pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{'teacher' if c[1] else 'free'}")
 def case(request):
     name, teacher = request.param
     robot = converged(get_robot(name))
-    actions = np.random.default_rng(3).uniform(-1, 1, (STEPS, N, robot.design_dim)).astype(np.float32)  # one motor a link
-    return robot, teacher, actions
+    steps = STEPS.get(name, 100)
+    actions = np.random.default_rng(3).uniform(-1, 1, (steps, N, robot.design_dim)).astype(np.float32)  # one motor a link
+    return Case(robot, teacher, actions)
 
 
 def tolerance(errors: np.ndarray) -> float:
@@ -118,19 +138,19 @@ def tolerance(errors: np.ndarray) -> float:
 
 
 def test_batched_dynamics_match_c_mujoco_for_every_design(case):
-    robot, teacher, actions = case
-    errors = drift(robot, make(robot), teacher, actions)
+    errors = case.drift()
     tol = tolerance(errors)
-    print(f"\n{robot.name} ({'teacher-forced' if teacher else 'free-running'}): original drift "
-          f"{errors[:N_ORIGINAL].max():.2e}, tolerance {tol:.2e}, worst design {errors.max():.2e}")
+    print(f"\n{case.robot.name} ({'teacher-forced' if case.teacher else 'free-running'}): original drift "
+          f"{errors[:N_ORIGINAL].max():.2e}, tolerance {tol:.2e}, worst design {errors.max():.2e}; per design "
+          f"{' '.join(f'{e:.1e}' for e in errors)}")
     assert errors.max() <= tol, f"per-design drift {errors} exceeds {tol:.2e}"
 
 
 @pytest.mark.parametrize("field", ["dof_invweight0", "body_invweight0"])
 def test_leaving_a_derived_field_at_the_original_breaks_the_match(case, field):
-    robot, teacher, actions = case
+    robot, teacher, actions = case.robot, case.teacher, case.actions
     env = make(robot)
-    original_errors = drift(robot, make(robot), teacher, actions)
+    original_errors = case.drift()
     view = env.sim.field_views[field]
     view.copy_(view[0:1].expand_as(view).clone())  # world 0 holds the original design
     errors = drift(robot, env, teacher, actions)
