@@ -11,7 +11,7 @@ os.environ["COLUMNS"] = "1000"
 
 REQUIRED = ["torch", "warp", "mujoco", "mujoco_warp", "pymoo", "moocore", "botorch", "gpytorch",
             "torch.utils.tensorboard", "matplotlib", "tqdm", "tyro", "imageio_ffmpeg",
-            "onnx", "onnxscript", "onnxruntime", "gymnasium", "mo_gymnasium"]
+            "onnx", "onnxscript", "onnxruntime", "gymnasium", "mo_gymnasium", "imageio"]
 
 missing = []
 for name in REQUIRED:
