@@ -7,7 +7,7 @@
   seeds: S runs of (d) trained side by side in one process (`train --seeds`): aggregate env steps/s
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
-  python benchmarks/throughput.py [--robot cheetah|walker|all] [--worlds 4096 16384] [--json FILE]
+  python benchmarks/throughput.py [--robot cheetah|walker|ant|all] [--worlds 4096 16384] [--json FILE]
                                   [--stages env,train] [--preset paper|paper-fast|cpu]
                                   [--variants fp32,tf32,graphs,compiled,fused,fast,fast_tf32_bf16]
                                   [--archs mdh,mlp] [--stages seeds --seeds 1 2 4 8] [TRAIN OPTIONS]
@@ -26,7 +26,8 @@ layers in bf16). The JSON records each variant's options. Keys of a variant othe
 end in `_VARIANT`. The table's ratios c/a, d/a and MDH/MDMLP are those of the last variant given.
 
 Every figure is a median over repeats, timed with device synchronisation after a warm-up.
-Steps are control steps of every world (one physics step each, for both robots).
+Steps are control steps of every world: one physics step each for the cheetah and the walker (`all`
+is these two), five RK4 steps of four stages each for the ant.
 """
 
 from __future__ import annotations
@@ -225,7 +226,7 @@ def describe(device: torch.device) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robot", default="all", choices=["cheetah", "walker", "all"])
+    parser.add_argument("--robot", default="all", choices=["cheetah", "walker", "ant", "all"])
     parser.add_argument("--worlds", type=int, nargs="+", help="world counts (default: GPU 4096..65536, CPU 64 256)")
     parser.add_argument("--device", default="cuda" if torch.cuda.is_available() else "cpu")
     parser.add_argument("--steps", type=int, default=None, help="control steps per repeat")

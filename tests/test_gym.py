@@ -32,9 +32,10 @@ EXPECTED_WARNINGS = ("A Box observation space minimum value is -infinity",  # qp
                      "The reward returned by `step()` must be a float")  # MO-Gymnasium's vector reward
 
 
-@pytest.mark.parametrize("env_id", ["mocha/Cheetah-v0", "mocha/Walker-v0"])
-def test_check_env_passes_on_the_registered_ids(env_id):
-    env = gymnasium.make(env_id, design=DESIGN, render_mode="rgb_array", width=64, height=48).unwrapped
+@pytest.mark.parametrize("env_id, design", [("mocha/Cheetah-v0", DESIGN), ("mocha/Walker-v0", DESIGN),
+                                            ("mocha/Ant-v0", [*DESIGN, 0.7, 0.3])])
+def test_check_env_passes_on_the_registered_ids(env_id, design):
+    env = gymnasium.make(env_id, design=design, render_mode="rgb_array", width=64, height=48).unwrapped
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env)  # also makes the env again from its spec for each render mode, and renders

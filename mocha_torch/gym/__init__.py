@@ -1,7 +1,7 @@
 """mocha-torch's worlds in Gymnasium's API (docs/gym.md): one fixed design (`make`, a `gymnasium.Env`
 with MO-Gymnasium's vector reward) or many designs stepped at once (`make_vec`, a
 `gymnasium.vector.VectorEnv` whose tensors stay on their device). `import mocha_torch` registers
-`mocha/Cheetah-v0`, `mocha/Walker-v0` and `mocha/Hopper-v0` with gymnasium where it is installed."""
+`mocha/Cheetah-v0`, `mocha/Walker-v0`, `mocha/Hopper-v0` and `mocha/Ant-v0` with gymnasium where it is installed."""
 
 from __future__ import annotations
 

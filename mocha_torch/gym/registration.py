@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import gymnasium
 
-IDS = {"cheetah": "mocha/Cheetah-v0", "walker": "mocha/Walker-v0", "hopper": "mocha/Hopper-v0"}
+IDS = {"cheetah": "mocha/Cheetah-v0", "walker": "mocha/Walker-v0", "hopper": "mocha/Hopper-v0", "ant": "mocha/Ant-v0"}
 """Each built-in robot's id; `design=` (and for `make_vec` `designs=`) chooses the robot's design."""
 
 
