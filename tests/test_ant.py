@@ -18,6 +18,7 @@ from gymnasium.envs.mujoco.ant_v5 import AntEnv
 from envs import get_robot
 from envs.builder import compile_design, start_qpos
 from envs.parametric import StepContext
+from mocha_torch.export.bundle import observation_layout
 from mocha_torch.env import MochaEnv, SimConfig
 
 ANT_XML = Path(gymnasium.__file__).parent / "envs" / "mujoco" / "assets" / "ant.xml"
@@ -137,3 +138,18 @@ def test_long_legs_stand_healthy_and_the_healthy_range_scales_with_the_start_hei
                           root_xpos=qpos[:, :3])
         assert (ant.terminated(ctx) == (not healthy)).all(), (bound, fraction)
         np.testing.assert_array_equal(ant.rewards(ctx)[:, 1], -0.0 + float(healthy))  # energy 0 + healthy reward
+
+
+def test_the_bundles_observation_layout_names_each_entry_of_the_ants_observation(ant):
+    """bundle.json's layout (docs/export.md): the torso's height and quaternion, the joint angles,
+    then every velocity, unclipped; each entry names the qpos or qvel the observation holds there."""
+    env = MochaEnv(ant, 1, sim=SimConfig(check_inputs=False))
+    env.reset()
+    env.step(torch.full((1, 8), 0.5))
+    layout = observation_layout(ant, compile_design(ant, ant.original_design()))
+    assert len(layout) == env.obs_dim == 27 and not any("clipped" in entry for entry in layout)
+    assert layout[:6] == ["qpos[2] root[2]", *(f"qpos[{i}] root[{i}]" for i in range(3, 7)), "qpos[7] hip_1"]
+    state = {"qpos": env.qpos[0], "qvel": env.qvel[0]}
+    for value, entry in zip(env.observe()[0], layout):
+        name, index = entry.split("]")[0].split("[")
+        assert value == state[name][int(index)], entry

@@ -24,7 +24,7 @@ FILES = ("robot.xml", "policy.onnx", "bundle.json")
 ONNX_TOLERANCE = 1e-4
 """Largest difference allowed between policy.onnx's actions under ONNX Runtime and mocha-torch's:
 float32 rounding is a few 1e-6 (docs/export.md); a wrong graph is off by far more."""
-SIZES = {mujoco.mjtJoint.mjJNT_FREE: (7, 6), mujoco.mjtJoint.mjJNT_BALL: (4, 3)}
+SIZES = {int(mujoco.mjtJoint.mjJNT_FREE): (7, 6), int(mujoco.mjtJoint.mjJNT_BALL): (4, 3)}
 """(qpos, qvel) entries of a joint of this type; slides and hinges have one of each."""
 
 
@@ -46,7 +46,7 @@ def observation_layout(robot: ParametricRobot, model: mujoco.MjModel) -> list[st
     qpos, qvel = [], []
     for j in range(model.njnt):
         name = model.joint(j).name
-        for names, size in zip((qpos, qvel), SIZES.get(model.jnt_type[j], (1, 1))):
+        for names, size in zip((qpos, qvel), SIZES.get(int(model.jnt_type[j]), (1, 1))):
             names += [name if size == 1 else f"{name}[{k}]" for k in range(size)]
     clip = "" if robot.qvel_obs_clip is None else f", clipped to +-{robot.qvel_obs_clip:g}"
     return ([f"qpos[{i}] {n}" for i, n in enumerate(qpos)][robot.root.unobserved:]
