@@ -124,7 +124,11 @@ class Case:
         return self.errors
 
 
-@pytest.fixture(scope="module", params=CASES, ids=lambda c: f"{c[0]}-{'teacher' if c[1] else 'free'}")
+def case_id(case) -> str:
+    return f"{case[0]}-{'teacher' if case[1] else 'free'}"
+
+
+@pytest.fixture(scope="module", params=CASES, ids=case_id)
 def case(request):
     name, teacher = request.param
     robot = converged(get_robot(name))
@@ -146,7 +150,9 @@ def test_batched_dynamics_match_c_mujoco_for_every_design(case):
     assert errors.max() <= tol, f"per-design drift {errors} exceeds {tol:.2e}"
 
 
+# the planar robots: the ant batches the same fields (test_every_batched_field_equals_the_designs_own_model)
 @pytest.mark.parametrize("field", ["dof_invweight0", "body_invweight0"])
+@pytest.mark.parametrize("case", [c for c in CASES if c[0] != "ant"], indirect=True, ids=case_id)
 def test_leaving_a_derived_field_at_the_original_breaks_the_match(case, field):
     robot, teacher, actions = case.robot, case.teacher, case.actions
     env = make(robot)
