@@ -125,6 +125,9 @@ MISTAKES = [
      "joint 'knee' has range (5, 150) degrees, which does not contain 0"),
     ("a base without the torso", ('    torso.add_site(name="torso")\n', '    torso.add_site(name="torso")\n    torso.name = "body"\n'),
      "build_base() made no body named 'torso'; the links hang from it"),
+    ("a free root on the planar base", ('    link_class="hopper",\n', '    link_class="hopper",\n    root=__import__("envs").FREE,\n'),
+     "build_base() must give 'torso' exactly one free joint (position x, y, z, then the orientation quaternion w, "
+     "x, y, z) (root='free') and add no other joint; the model has ['rootx', 'rootz', 'rooty'] on the torso"),
     ("a motor in the base", ('    torso.add_site(name="torso")\n',
                              '    torso.add_site(name="torso")\n    spec.add_actuator(target="rootx", trntype=mujoco.mjtTrn.mjTRN_JOINT)\n'),
      "build_base() adds 1 actuator(s); every actuator comes from a link"),
