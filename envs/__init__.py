@@ -29,4 +29,5 @@ def get_robot(name: str) -> ParametricRobot:
                          f"robot file as {SPEC_FORMAT} (docs/robots.md)") from None
 
 
-__all__ = ["FREE", "PLANAR", "ROBOTS", "SPEC_FORMAT", "ParametricRobot", "Root", "RobotDefinitionError", "StepContext", "design_to_scales", "get_robot"]
+__all__ = ["FREE", "PLANAR", "ROBOTS", "SPEC_FORMAT", "ParametricRobot", "Root", "RobotDefinitionError", "StepContext",
+           "design_to_scales", "get_robot"]

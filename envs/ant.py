@@ -1,6 +1,6 @@
 """Ant: Gymnasium's quadruped (`gymnasium/envs/mujoco/assets/ant.xml` and `ant_v5.py`, gymnasium
 1.4.0), a torso on a free joint with four two-link legs that reach out sideways; every number of
-the model is the file's (docs/robots.md, "The ant").
+the model is the file's but the friction cone (docs/robots.md, "A 3-D robot: the ant").
 
 Leg i (1 to 4, as the file numbers them) is a hip connector fixed to the torso (the file's
 `aux_i_geom`, not scaled), an upper link `leg_i` (its `*_leg_geom`, on hinge `hip_i` about z) and
@@ -29,7 +29,7 @@ HEALTHY_Z = (0.2, 1.0)  # Ant-v5's healthy_z_range for the original design, metr
 ANKLE_START = 1.0  # radians: the file's `init_qpos` (the hips start at 0)
 START_CLEARANCE = RADIUS + 0.03  # foot tips (the lower capsules' end centres): undersides 0.03 m up, out of contact
 # Leg i: where it points in the torso's x-y plane (the file's fromto ends, in units of 0.2 m), its
-# ankle's axis (across the leg) and the sign of the ankle angles that lower the foot.
+# ankle's axis (across the leg) and the sign of the ankle angles that lower the foot (the range's).
 LEGS = {1: ((1, 1), (-1, 1, 0), 1), 2: ((-1, 1), (1, 1, 0), -1), 3: ((-1, -1), (-1, 1, 0), -1),
         4: ((1, -1), (1, 1, 0), 1)}
 ORIGINAL_HEIGHT = START_CLEARANCE + 0.4 * math.sqrt(2) * math.sin(ANKLE_START)

@@ -2,10 +2,11 @@
 
 A robot is a fixed base (world, floor, torso, root joints, options) plus a chain of scalable
 links. The torso moves in the x-z plane on three root joints (`PLANAR`: the cheetah, walker and
-hopper) or freely in 3-D on one free joint (`FREE`: the ant). Design `d in [0, 1]^n` maps to per-link length scales `s = 0.5 + 1.5 d`; `d = 1/3` is
-the original robot. Scaling a link by `s` multiplies its capsule's position and half-length
-and the positions of its child bodies (the next joint anchors, or a tip body) by `s`; its own
-body position and its sites stay as they are (MOCHA's `change_link_length`, docs/fidelity.md).
+hopper) or freely in 3-D on one free joint (`FREE`: the ant). Design `d in [0, 1]^n` maps to
+per-link length scales `s = 0.5 + 1.5 d`; `d = 1/3` is the original robot. Scaling a link by
+`s` multiplies its capsule's position and half-length and the positions of its child bodies (the
+next joint anchors, or a tip body) by `s`; its own body position and its sites stay as they are
+(MOCHA's `change_link_length`, docs/fidelity.md).
 Masses follow the geometry at one density for every design.
 """
 
