@@ -48,11 +48,12 @@ class Root:
     unobserved: int  # qpos[:unobserved] is not observed
 
 
+_SLIDE, _HINGE, _FREE = (int(t) for t in (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE,
+                                           mujoco.mjtJoint.mjJNT_FREE))
 PLANAR = Root("planar", "three root joints (slide x, slide z, hinge y: envs.planar.add_floor_and_torso)",
-              (mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_SLIDE, mujoco.mjtJoint.mjJNT_HINGE),
-              nq=3, nv=3, height=1, unobserved=1)
+              (_SLIDE, _SLIDE, _HINGE), nq=3, nv=3, height=1, unobserved=1)
 FREE = Root("free", "one free joint (position x, y, z, then the orientation quaternion w, x, y, z)",
-            (mujoco.mjtJoint.mjJNT_FREE,), nq=7, nv=6, height=2, unobserved=2)
+            (_FREE,), nq=7, nv=6, height=2, unobserved=2)
 
 
 @dataclass(frozen=True)
