@@ -131,16 +131,21 @@ def budget(row: Row) -> str:
     return f"{steps_label(row.budget)}" + ("" if row.complete else " (not all reached)")
 
 
+def markdown(header: list[str], rows: list[list[str]]) -> list[str]:
+    """A Markdown table's lines."""
+    return ["| " + " | ".join(header) + " |", "|---" * len(header) + "|", *("| " + " | ".join(r) + " |" for r in rows)]
+
+
 def table(rows: list[Row]) -> list[str]:
-    lines = ["| robot | network | budget (env steps) | seeds | hypervolume, mean [95% CI] | paper | "
-             "spacing, mean [95% CI] | paper | train wall-clock (mean) | paper | card |", "|---" * 11 + "|"]
-    for row in rows:
+    def cells(row: Row) -> list[str]:
         hv, sp, secs = PAPER[row.robot, row.arch]
-        cards = ", ".join(sorted({s.summary["card"] for s in row.seeds}))
-        lines.append(f"| {row.robot} | {NETWORK[row.arch]} | {budget(row)} | {len(row.seeds)} | "
-                     f"{with_ci(row.values('hypervolume'))} | {hv:.4g} | {with_ci(row.values('spacing'), 3)} | "
-                     f"{sp:.4g} | {hours(float(np.mean(row.values('wall_s'))))} | {hours(secs)} | {cards} |")
-    return lines
+        return [row.robot, NETWORK[row.arch], budget(row), str(len(row.seeds)), with_ci(row.values("hypervolume")),
+                f"{hv:.4g}", with_ci(row.values("spacing"), 3), f"{sp:.4g}", hours(float(np.mean(row.values("wall_s")))),
+                hours(secs), ", ".join(sorted({s.summary["card"] for s in row.seeds}))]
+
+    return markdown(["robot", "network", "budget (env steps)", "seeds", "hypervolume, mean [95% CI]", "paper",
+                     "spacing, mean [95% CI]", "paper", "train wall-clock (mean)", "paper", "card"],
+                    [cells(row) for row in rows])
 
 
 def pairs(rows: list[Row]) -> list[tuple[Row, Row]]:
@@ -166,32 +171,32 @@ def comparison(mdh: Row, mlp: Row) -> dict:
 
 
 def comparison_table(compared: list[tuple[Row, Row, dict]]) -> list[str]:
-    lines = ["| robot | env steps | MDH hypervolume | MDMLP hypervolume | MDH / MDMLP (paper) | "
-             "MDH - MDMLP, 95% CI | at equal wall-clock: MDH / MDMLP | MDMLP / MDH wall-clock per env step (paper) |",
-             "|---" * 8 + "|"]
-    for mdh, mlp, c in compared:
+    def cells(mdh: Row, c: dict) -> list[str]:
         paper_hv = PAPER[mdh.robot, "mdh"][0] / PAPER[mdh.robot, "mlp"][0]
         paper_time = PAPER[mdh.robot, "mlp"][2] / PAPER[mdh.robot, "mdh"][2]
         low, high = c["difference"]
-        lines.append(f"| {mdh.robot} | {steps_label(c['steps'])} | {with_ci(c['mdh'])} | {with_ci(c['mlp'])} | "
-                     f"{np.mean(c['mdh']) / np.mean(c['mlp']):.3f} ({paper_hv:.3f}) | "
-                     f"{'n/a' if low != low else f'[{low:.4g}, {high:.4g}]'} | "
-                     f"{fmt(float(np.mean(c['mdh_wall'])))} / {fmt(float(np.mean(c['mlp_wall'])))} at "
-                     f"{hours(c['wall'])} | {c['time_ratio']:.2f} ({paper_time:.2f}) |")
-    return lines
+        return [mdh.robot, steps_label(c["steps"]), with_ci(c["mdh"]), with_ci(c["mlp"]),
+                f"{np.mean(c['mdh']) / np.mean(c['mlp']):.3f} ({paper_hv:.3f})",
+                "n/a" if low != low else f"[{low:.4g}, {high:.4g}]",
+                f"{fmt(float(np.mean(c['mdh_wall'])))} / {fmt(float(np.mean(c['mlp_wall'])))} at {hours(c['wall'])}",
+                f"{c['time_ratio']:.2f} ({paper_time:.2f})"]
+
+    return markdown(["robot", "env steps", "MDH hypervolume", "MDMLP hypervolume", "MDH / MDMLP (paper)",
+                     "MDH - MDMLP, 95% CI", "at equal wall-clock: MDH / MDMLP",
+                     "MDMLP / MDH wall-clock per env step (paper)"], [cells(mdh, c) for mdh, _, c in compared])
 
 
 def reaching(rows: list[Row]) -> list[str]:
-    lines = ["| robot | network | budget | seeds reaching the paper's hypervolume | env steps (mean) | "
-             "wall-clock (mean) |", "|---" * 6 + "|"]
-    for row in rows:
+    def cells(row: Row) -> list[str]:
         target = PAPER[row.robot, row.arch][0]
         first = [next((e for e in s.evaluations if e["hypervolume"] >= target), None) for s in row.seeds]
         hit = [e for e in first if e is not None]
-        lines.append(f"| {row.robot} | {NETWORK[row.arch]} | {steps_label(row.budget)} | {len(hit)} of {len(first)} | "
-                     f"{fmt(float(np.mean([e['env_steps'] for e in hit])), 3) if hit else '-'} | "
-                     f"{hours(float(np.mean([e['wall_s'] for e in hit]))) if hit else '-'} |")
-    return lines
+        return [row.robot, NETWORK[row.arch], steps_label(row.budget), f"{len(hit)} of {len(first)}",
+                fmt(float(np.mean([e["env_steps"] for e in hit])), 3) if hit else "-",
+                hours(float(np.mean([e["wall_s"] for e in hit]))) if hit else "-"]
+
+    return markdown(["robot", "network", "budget", "seeds reaching the paper's hypervolume", "env steps (mean)",
+                     "wall-clock (mean)"], [cells(row) for row in rows])
 
 
 def searched(rows: list[Row]) -> list[tuple[Row, Seed]]:
@@ -199,19 +204,19 @@ def searched(rows: list[Row]) -> list[tuple[Row, Seed]]:
 
 
 def search_table(found: list[tuple[Row, Seed]]) -> list[str]:
-    lines = ["| robot | network | budget | seed | archive front HV: NSGA-III / random | spacing: NSGA-III / random | "
-             "points: NSGA-III / random | Design Pareto set HV: NSGA-III / random | generalist HV | pareto s | "
-             "generalist s |", "|---" * 11 + "|"]
-    for row, s in found:
+    def cells(row: Row, s: Seed) -> list[str]:
         a, d = s.summary["search"]["archive_front"], s.summary["search"]["design_pareto_set"]
-        lines.append(f"| {row.robot} | {NETWORK[row.arch]} | {steps_label(row.budget)} | {s.summary['seed']} | "
-                     f"{a['nsga3']['hypervolume']:.4g} / {a['random']['hypervolume']:.4g} | "
-                     f"{a['nsga3']['spacing']:.3g} / {a['random']['spacing']:.3g} | "
-                     f"{a['nsga3']['size']:.0f} / {a['random']['size']:.0f} | "
-                     f"{d['nsga3']['hypervolume']:.4g} / {d['random']['hypervolume']:.4g} | "
-                     f"{fmt(s.summary.get('generalist_hypervolume', math.nan))} | {s.summary['search_s']['pareto']:.0f} | "
-                     f"{fmt(s.summary['search_s'].get('generalist', math.nan), 3)} |")
-    return lines
+        return [row.robot, NETWORK[row.arch], steps_label(row.budget), str(s.summary["seed"]),
+                f"{a['nsga3']['hypervolume']:.4g} / {a['random']['hypervolume']:.4g}",
+                f"{a['nsga3']['spacing']:.3g} / {a['random']['spacing']:.3g}",
+                f"{a['nsga3']['size']:.0f} / {a['random']['size']:.0f}",
+                f"{d['nsga3']['hypervolume']:.4g} / {d['random']['hypervolume']:.4g}",
+                fmt(s.summary.get("generalist_hypervolume", math.nan)), f"{s.summary['search_s']['pareto']:.0f}",
+                fmt(s.summary["search_s"].get("generalist", math.nan), 3)]
+
+    return markdown(["robot", "network", "budget", "seed", "archive front HV: NSGA-III / random",
+                     "spacing: NSGA-III / random", "points: NSGA-III / random", "Design Pareto set HV: NSGA-III / random",
+                     "generalist HV", "pareto s", "generalist s"], [cells(row, s) for row, s in found])
 
 
 def hypervolume_claims(rows: list[Row]) -> list[str]:
