@@ -1,5 +1,5 @@
 """Reading the text files the commands are pointed at (config files, saved sets, the JSON and CSV
-files of a run), with errors that name the file."""
+files of a run), and writing files, with errors that name the file."""
 
 from __future__ import annotations
 
@@ -31,3 +31,31 @@ def reading(path: str | Path, fix: str):
     except (ValueError, KeyError, IndexError, TypeError, AttributeError, csv.Error) as e:
         raise ValueError(f"{path} is damaged or not what mocha-torch writes there ({type(e).__name__}: "
                          f"{str(e)[:200]}); {fix}") from None
+
+
+@contextlib.contextmanager
+def writing(path: str | Path):
+    """An OSError raised while writing `path` names it. Python names the file where open() fails,
+    not where a write does (a full disk: ENOSPC), and every command's error names its file."""
+    try:
+        yield
+    except OSError as e:
+        if not e.filename:
+            e.filename = str(path)
+        raise
+
+
+def write_bytes(path: str | Path, data: bytes) -> None:
+    with writing(path):
+        Path(path).write_bytes(data)
+
+
+def write_text(path: str | Path, text: str) -> None:
+    """`text` as UTF-8 in `path`."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def append_line(path: str | Path, line: str) -> None:
+    """One line at the end of `path` (a JSONL file), written at once."""
+    with writing(path), open(path, "a") as f:
+        f.write(line + "\n")

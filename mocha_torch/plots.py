@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mocha_torch.files import reading
+from mocha_torch.files import reading, writing
 
 
 def pyplot():
@@ -17,6 +17,16 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save(fig, path: Path, **options) -> None:
+    """Lay out `fig`, write it to `path` (an error names the file) and close it."""
+    fig.tight_layout()
+    try:
+        with writing(path):
+            fig.savefig(path, **options)
+    finally:
+        pyplot().close(fig)
 
 
 def plot_front(fronts: dict[str, np.ndarray], objective_names, path: Path, title: str = "") -> list[Path]:
@@ -33,7 +43,7 @@ def plot_front(fronts: dict[str, np.ndarray], objective_names, path: Path, title
             ax.scatter(r[:, 0], r[:, 1], r[:, 2], s=12, label=label)
         ax.set_xlabel(objective_names[0]), ax.set_ylabel(objective_names[1]), ax.set_zlabel(objective_names[2])
         ax.set_title(title), ax.legend()
-        fig.tight_layout(), fig.savefig(path), plt.close(fig)
+        save(fig, path)
         written.append(path)
     for i, j in pairs:
         fig, ax = plt.subplots(figsize=(5, 4))
@@ -45,7 +55,7 @@ def plot_front(fronts: dict[str, np.ndarray], objective_names, path: Path, title
         ax.set_xlabel(f"{objective_names[i]} return"), ax.set_ylabel(f"{objective_names[j]} return")
         ax.set_title(title), ax.legend()
         out = path if n == 2 else path.with_name(f"{path.stem}_{objective_names[i]}_{objective_names[j]}.png")
-        fig.tight_layout(), fig.savefig(out), plt.close(fig)
+        save(fig, out)
         written.append(out)
     return written
 
@@ -63,7 +73,7 @@ def plot_link_scales(w_star: np.ndarray, scales: np.ndarray, design_names, objec
         ax.axhline(1.0, color="grey", lw=0.5, ls="--")
     np.atleast_1d(axes)[0].set_ylabel("link scale (1 = original)")
     np.atleast_1d(axes)[-1].legend(fontsize=7)
-    fig.tight_layout(), fig.savefig(path), plt.close(fig)
+    save(fig, path)
     return path
 
 
@@ -108,7 +118,7 @@ def plot_front_curves(series: dict[str, list[dict]], path: Path, what: str) -> P
         for j, x in enumerate(("env steps", "training wall-clock (s)")):
             axes[i, j].set(title=f"{what}: {metric}", xlabel=x)
     axes[0, 0].legend()
-    fig.tight_layout(), fig.savefig(path), plt.close(fig)
+    save(fig, path)
     return Path(path)
 
 
@@ -156,7 +166,7 @@ def plot_history(history_path: Path, path: Path) -> Path:
             ax.legend()
     for ax in axes:
         ax.set_xlabel("env steps")
-    fig.tight_layout(), fig.savefig(path), plt.close(fig)
+    save(fig, path)
     return path
 
 
@@ -175,7 +185,5 @@ def plot_gallery(images: list[np.ndarray], labels: list[str], path: Path, column
         ax.set_title(label, fontsize=9)
     if title:
         fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    save(fig, path, dpi=100)
     return Path(path)

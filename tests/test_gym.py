@@ -94,6 +94,56 @@ def noisy_cheetah(tmp_path) -> str:
     return f"{tmp_path / 'noisy.py'}:NOISY"
 
 
+def short_cheetah(tmp_path) -> str:
+    """A robot file: the cheetah with episodes of 10 control steps."""
+    (tmp_path / "short.py").write_text("import dataclasses\nfrom envs.cheetah import CHEETAH\n\n"
+                                       "SHORT = dataclasses.replace(CHEETAH, episode_length=10)\n")
+    return f"{tmp_path / 'short.py'}:SHORT"
+
+
+def steps_to_truncation(env, most: int) -> int:
+    """The step at which `env`'s episode from reset(seed=0) truncates (none terminate: zero action), else 0."""
+    env.reset(seed=0)
+    for step in range(1, most + 1):
+        *_, terminated, truncated, _ = env.step(np.zeros(env.action_space.shape, np.float32))
+        assert not terminated
+        if truncated:
+            return step
+    return 0
+
+
+def test_the_ids_are_registered_with_the_episode_length_and_timelimit_alone_truncates(tmp_path):
+    for robot, env_id in mg.registration.IDS.items():
+        env = gymnasium.make(env_id)
+        assert env.spec.max_episode_steps == get_robot(robot).episode_length == 500
+        assert isinstance(env, gymnasium.wrappers.TimeLimit) and env.unwrapped.metadata["episode_length"] == 500
+    robot = short_cheetah(tmp_path)
+    assert steps_to_truncation(mg.make(robot), 12) == 10  # mocha_torch.gym.make: the robot's own length
+    # a longer limit: the env does not end the episode at its robot's 10 steps itself, TimeLimit ends it at 15
+    longer = gymnasium.make("mocha/Cheetah-v0", robot=robot, max_episode_steps=15, disable_env_checker=True)
+    assert longer.unwrapped.metadata["episode_length"] == 10 and steps_to_truncation(longer, 20) == 15
+
+
+def test_the_vector_env_renders_its_chosen_world_as_the_single_env_renders_that_design():
+    designs = [SMALLEST, DESIGN, [0.5] * 6]
+    envs = gymnasium.make_vec("mocha/Cheetah-v0", num_envs=3, designs=designs, render_mode="rgb_array",
+                              render_world=1, width=64, height=48)
+    single = mg.make("cheetah", design=DESIGN, render_mode="rgb_array", width=64, height=48)
+    with pytest.raises(RuntimeError, match=r"call reset\(\) before render\(\)"):
+        envs.render()
+    envs.reset(seed=0), single.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (5, 3, 6)).astype(np.float32)
+    for action in actions:
+        envs.step(action)
+        single.step(action[1])
+    frame = envs.render()
+    assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 1
+    np.testing.assert_array_equal(frame, single.render())
+    envs.render_world = 0  # another design, another picture
+    assert not np.array_equal(envs.render(), frame)
+    assert mg.make_vec("cheetah", num_envs=1).render() is None  # no render_mode: nothing drawn
+
+
 def test_seeding_follows_gymnasium(tmp_path):
     robot = noisy_cheetah(tmp_path)
     env = mg.make(robot)

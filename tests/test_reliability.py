@@ -446,6 +446,9 @@ CASES: list[Case] = [
     api(G, 'mocha_torch.gym.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])', "TypeError",
         "seed must be one int", "every world draws from one generator",
         lambda fx: mg.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])),
+    api(G, 'mocha_torch.gym.make_vec("cheetah", num_envs=2, render_world=2)', "ValueError",
+        "render_world 2 is not a world of these 2", "choose 0 to 1",
+        lambda fx: mg.make_vec("cheetah", num_envs=2, render_world=2)),
     api(G, 'mocha_torch.gym.make("cheetah")', "MissingExtraError", "mocha_torch.gym needs gymnasium (not installed here)",
         "pip install 'mocha-torch[gym]'", lambda fx: mg.make("cheetah"), without=("gymnasium",)),
     # --- mocha-torch explore ----------------------------------------------------------------
@@ -457,6 +460,11 @@ CASES: list[Case] = [
         "search the run again with `mocha-torch pareto RUN_DIR`",
         files={"run/config.json": _run_config,
                "run/pareto/front.csv": "w_tilde_run\n0.5\n"}, fuzzed=True),
+    cli("CLI explore", "explore {run} --no-pictures -o /dev/full", "exit 1", "No space left on device: /dev/full",
+        "the free disk space", fuzzed=True),
+    # --- writing files -----------------------------------------------------------------------
+    cli("writing files", f"render {{run}} --design {D6} --tradeoff {W3} --steps 2 --save-trajectory /dev/full "
+        "--no-video", "exit 1", "No space left on device: /dev/full", "the free disk space"),
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),
@@ -593,8 +601,9 @@ def one_thread():
 
 
 @pytest.fixture(scope="module")
-def run_dir(tiny_run_dir) -> Path:
-    return tiny_run_dir
+def run_dir(tiny_searched_run_dir) -> Path:
+    """A trained run with a Design Pareto front, as `explore` needs."""
+    return tiny_searched_run_dir
 
 
 @pytest.fixture(scope="module")

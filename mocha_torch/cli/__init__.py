@@ -73,9 +73,10 @@ def main(argv: list[str] | None = None) -> None:
         raise (_one_line(e.code) if isinstance(e.code, str) else e) from None
     except ValueError as e:  # bad input: one clear line, no traceback
         raise _one_line(f"error: {e}") from None
-    except OSError as e:  # a file that cannot be read or written (permissions, a full disk)
-        raise _one_line(f"error: {e.strerror or e}: {e.filename or ''}; check the path, its permissions "
-                        f"and the free disk space") from None
+    except OSError as e:  # a file that cannot be read or written (permissions, a full disk): files.writing names it
+        where = f": {e.filename}" if e.filename else ""
+        raise _one_line(f"error: {e.strerror or e}{where}; check the path, its permissions and the free disk "
+                        f"space") from None
     except MemoryError as e:  # sizes this machine cannot hold
         raise _one_line(f"error: out of memory ({e or 'no detail'}); ask for less: fewer worlds, designs, "
                         f"trade-offs, steps or frames") from None

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from mocha_torch.cli.inputs import parse_vector, robot_argument, robot_help
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
+from mocha_torch.files import write_text
 
 
 def add_export_parsers(sub) -> None:
@@ -65,7 +66,7 @@ def cmd_export_design(args: argparse.Namespace) -> None:
         sys.stdout.write(xml)
     else:
         try:
-            Path(args.output).write_text(xml)
+            write_text(args.output, xml)
         except OSError as e:
             raise SystemExit(f"error: cannot write -o {args.output} ({e.strerror or e}); "
                              f"check that its folder exists and is writable") from None

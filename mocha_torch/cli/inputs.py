@@ -4,6 +4,7 @@ they name the device they chose."""
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 import torch
@@ -67,7 +68,11 @@ def check_writable(directory: Path, option: str) -> None:
 
 
 def check_output_file(path: str, option: str) -> None:
-    """Refuse an output file that is a folder, or whose folder cannot be written, before any work."""
+    """Refuse an output file that is a folder, that exists and cannot be written, or that does not
+    exist and whose folder cannot be written, before any work."""
     if Path(path).is_dir():
         raise SystemExit(f"error: {option} {path} is a folder; name a file (in it or elsewhere)")
-    check_writable(Path(path).absolute().parent, option)
+    if not Path(path).exists():
+        check_writable(Path(path).absolute().parent, option)
+    elif not os.access(path, os.W_OK):
+        raise SystemExit(f"error: cannot write {option} {path} (permission denied); choose a writable file")

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mocha_torch.checks import check_count
+from mocha_torch.files import write_text
 from mocha_torch.cli.inputs import DEVICE_HELP, check_device, check_output_file, device_note, parse_vector
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
 
@@ -169,6 +170,6 @@ def cmd_explore(args) -> None:
     except (NoSearchError, RuntimeError) as e:
         raise SystemExit(f"error: {e}") from None
     check_output_file(output, "-o")
-    output.write_text(page)
+    write_text(output, page)
     print(f"wrote {output} ({len(page) / 1e6:.1f} MB, {time.perf_counter() - start:.1f} s); open it in a browser")
 

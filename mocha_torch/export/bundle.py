@@ -16,6 +16,7 @@ from envs.builder import check_design, design_mjcf
 from mocha_torch.env import QVEL_OBS_CLIP
 from mocha_torch.export.policy import (ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes,
                                        probe_observations)
+from mocha_torch.files import write_bytes
 from mocha_torch.runner.run import Run, pair_returns
 from mocha_torch.search.design_front import design_columns
 from mocha_torch.system import versions
@@ -97,7 +98,7 @@ def export_bundle(run: Run, tradeoff, design, folder: str | Path, trials: int = 
                 "bundle.json": (json.dumps(bundle, indent=2) + "\n").encode()}
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in contents.items():  # whole files or none: each is renamed into place once written
-        (folder / f".{name}.partial").write_bytes(data)
+        write_bytes(folder / f".{name}.partial", data)
     for name in contents:
         os.replace(folder / f".{name}.partial", folder / name)
     return bundle

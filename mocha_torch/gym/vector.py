@@ -18,7 +18,7 @@ from envs.builder import check_design  # noqa: E402
 from mocha_torch.algorithm.sampling import as_float_tensor  # noqa: E402
 from mocha_torch.checks import check_count  # noqa: E402
 from mocha_torch.env import MochaEnv, SimConfig  # noqa: E402
-from mocha_torch.gym.env import env_metadata, world_spaces  # noqa: E402
+from mocha_torch.gym.env import RENDER_MODES, WorldRenderer, check_render_mode, env_metadata, world_spaces  # noqa: E402
 
 
 def world_designs(robot, num_envs: int | None, designs, design) -> np.ndarray:
@@ -46,18 +46,26 @@ class MochaVectorEnv(VectorEnv):
     new episode's first, `info["final_obs"]` holds the last one where `info["_final_obs"]` is True.
     Tensors stay on `device` (`to_numpy=True`: NumPy arrays). `reward_space` is one world's, as in
     MO-Gymnasium's vector envs. All worlds share one generator for the start's joint noise.
+    `render_mode="rgb_array"`: `render()` draws world `render_world` (default 0) as it is now (after
+    a same-step restart: the new episode's start), `[height, width, 3]` uint8, as `MochaGymEnv` draws
+    a world of that design.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
     def __init__(self, robot: str = "cheetah", num_envs: int | None = None, designs=None, design=None,
                  device="cpu", max_episode_steps: int | None = None, to_numpy: bool = False,
-                 sim: SimConfig | None = None):
+                 sim: SimConfig | None = None, render_mode: str | None = None, render_world: int = 0,
+                 width: int = 640, height: int = 480):
         robot = get_robot(robot)
         if max_episode_steps is not None:  # gymnasium.make_vec passes the spec's limit
             check_count("max_episode_steps", max_episode_steps)
             robot = dataclasses.replace(robot, episode_length=max_episode_steps)
+        check_render_mode(render_mode)
         designs = world_designs(robot, num_envs, designs, design)
+        if not 0 <= render_world < len(designs):
+            raise ValueError(f"render_world {render_world} is not a world of these {len(designs)}: "
+                             f"choose 0 to {len(designs) - 1}")
         self.num_envs, self.to_numpy = len(designs), to_numpy
         self._env = MochaEnv(robot, self.num_envs, device, sim=sim)
         self._env.set_designs(torch.as_tensor(designs, dtype=torch.float32))
@@ -66,8 +74,10 @@ class MochaVectorEnv(VectorEnv):
         self.single_reward_space = self.reward_space
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = env_metadata(self._env, []) | self.metadata
-        self._seeded = False
+        self.metadata = env_metadata(self._env, RENDER_MODES) | self.metadata
+        self.render_mode, self.render_world = render_mode, render_world
+        self._renderer = WorldRenderer(robot, width, height)
+        self._seeded = self._started = False
 
     @property
     def designs(self) -> torch.Tensor:
@@ -85,6 +95,7 @@ class MochaVectorEnv(VectorEnv):
         if seed is not None or not self._seeded:  # Gymnasium's rule: a seed restarts the randomness, a first
             self._env.generator.manual_seed(int(self.np_random.integers(2**63)))  # reset without one draws it
             self._seeded = True
+        self._started = True
         return self._out(self._env.reset()), {}
 
     def step(self, actions):
@@ -93,6 +104,17 @@ class MochaVectorEnv(VectorEnv):
         info = {"final_obs": info["final_obs"], "_final_obs": terminated | truncated, "diverged": info["diverged"]}
         return (self._out(obs), self._out(rewards), self._out(terminated), self._out(truncated),
                 {k: self._out(v) for k, v in info.items()})
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if not self._started:
+            raise RuntimeError("call reset() before render()")
+        n = self.render_world
+        return self._renderer.draw(self.designs[n].cpu().double().numpy(), self._env.qpos[n], self._env.qvel[n])
+
+    def close_extras(self, **kwargs) -> None:
+        self._renderer.close()
 
     def _out(self, tensor: torch.Tensor):
         return tensor.cpu().numpy() if self.to_numpy else tensor

@@ -11,6 +11,7 @@ import torch
 from envs import get_robot
 from envs.builder import design_mjcf
 from mocha_torch.env import MochaEnv
+from mocha_torch.files import writing
 from mocha_torch.runner.run import Run
 
 
@@ -29,7 +30,7 @@ class Trajectory:
     mjcf: str  # the design's model, with its start keyframe
 
     def save(self, path: str | Path) -> None:
-        with open(path, "wb") as f:  # through a file: np.savez would append ".npz" to another suffix
+        with writing(path), open(path, "wb") as f:  # through a file: np.savez would append ".npz" to another suffix
             np.savez(f, **asdict(self))
 
     @classmethod

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mocha_torch.files import writing
 from mocha_torch.render import RenderSetupError
 
 VIDEO_SUFFIXES = (".mp4", ".gif")
@@ -39,17 +40,18 @@ def check_video_options(width: int, height: int, fps: float, path: str | Path | 
 def write_video(frames: np.ndarray, path: str | Path, fps: float = 30.0) -> None:
     """Write `frames [F, H, W, 3]` (uint8) as .mp4 or .gif, by the file's suffix."""
     check_video_options(frames.shape[2], frames.shape[1], fps, path)
-    if Path(path).suffix.lower() == ".gif":
-        from PIL import Image
+    with writing(path):
+        if Path(path).suffix.lower() == ".gif":
+            from PIL import Image
 
-        images = [Image.fromarray(frame) for frame in frames]
-        images[0].save(path, save_all=True, append_images=images[1:], duration=1000.0 / fps, loop=0)
-        return
-    import imageio_ffmpeg
+            images = [Image.fromarray(frame) for frame in frames]
+            images[0].save(path, save_all=True, append_images=images[1:], duration=1000.0 / fps, loop=0)
+            return
+        import imageio_ffmpeg
 
-    writer = imageio_ffmpeg.write_frames(str(path), (frames.shape[2], frames.shape[1]), fps=fps, codec="libx264",
-                                         pix_fmt_out="yuv420p", macro_block_size=1)
-    writer.send(None)  # starts ffmpeg
-    for frame in frames:
-        writer.send(np.ascontiguousarray(frame))
-    writer.close()
+        writer = imageio_ffmpeg.write_frames(str(path), (frames.shape[2], frames.shape[1]), fps=fps,
+                                             codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1)
+        writer.send(None)  # starts ffmpeg
+        for frame in frames:
+            writer.send(np.ascontiguousarray(frame))
+        writer.close()

@@ -10,6 +10,8 @@ from typing import Any
 
 import torch
 
+from mocha_torch.files import writing
+
 CHECKPOINT = "checkpoint.pt"
 """A run directory's checkpoint file, rewritten as training goes."""
 FORMAT = "mocha-torch-checkpoint"
@@ -24,7 +26,8 @@ def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
     """Write `payload` to `path` via a temporary file and a rename, so a kill never leaves half a file."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save({"format": FORMAT, "format_version": FORMAT_VERSION, **payload}, tmp)
+    with writing(tmp), open(tmp, "wb") as f:  # a file object: a failed write is an OSError, not torch's RuntimeError
+        torch.save({"format": FORMAT, "format_version": FORMAT_VERSION, **payload}, f)
     os.replace(tmp, path)
 
 

@@ -1,5 +1,9 @@
 """What a training run reports: a progress bar, TensorBoard scalars, the hyperparameters.
 
+The first iteration compiles MuJoCo Warp's kernels where Warp's cache holds none yet (a machine's
+first run: about a minute on a CPU) or loads them from it; a note says so, and the bar gives no
+ETA until that iteration has ended, then restarts its clock.
+
 TensorBoard tags: `charts/` (returns per objective, scalarised return, env steps/s,
 collection and learning time), `losses/` (policy, value, entropy, KL, clip fraction,
 gradient norm, explained variance per objective), `eval/` (our evaluation front's hypervolume
@@ -19,9 +23,27 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mocha_torch.files import append_line, write_text, writing
 from mocha_torch.system import device_name, memory_gib, versions
 
 SYSTEM_FILE = "system.jsonl"
+FIRST_BAR = "{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} [no ETA before the first iteration ends]"
+"""The bar until the first iteration ends: that iteration compiles or loads the kernels, and an ETA
+from its time would be hours off."""
+
+
+def compile_note(robot: str, device) -> str | None:
+    """What the first iteration does where Warp's cache holds no kernel for `device` yet (a machine's
+    first run); None where it does, or where nothing in this process simulates with Warp."""
+    from mocha_torch.sim.warp_runtime import kernel_cache
+
+    cache = kernel_cache(device)
+    if cache is None or cache[1]:
+        return None
+    folder, home = cache[0], Path.home()
+    folder = f"~/{folder.relative_to(home)}" if folder.is_relative_to(home) else folder
+    return (f"compiling MuJoCo Warp kernels for {robot} (first run on this machine, about a minute; cached in "
+            f"{folder}, so later runs skip it)")
 
 
 class TrainLogger:
@@ -49,26 +71,36 @@ class TrainLogger:
         self.device = device
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        (self.run_dir / "config.json").write_text(json.dumps(self.cfg.to_dict(), indent=2))
-        with open(self.run_dir / SYSTEM_FILE, "a") as f:  # one row per start: a resumed run may move machines
-            f.write(json.dumps({"iteration": iteration, "device": device_name(device),
-                                "processes": ranks, **versions()}) + "\n")
+        write_text(self.run_dir / "config.json", json.dumps(self.cfg.to_dict(), indent=2))
+        append_line(self.run_dir / SYSTEM_FILE,  # one row per start: a resumed run may move machines
+                    json.dumps({"iteration": iteration, "device": device_name(device), "processes": ranks, **versions()}))
         self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=env_steps or None)
         counts = param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
-        self.writer.add_text("hyperparameters", f"|parameter|value|\n|-|-|\n{rows}\n|actor parameters|{counts['actor']}|"
-                             f"\n|critic parameters|{counts['critic']}|", env_steps)
+        with self._tensorboard():
+            self.writer.add_text("hyperparameters", f"|parameter|value|\n|-|-|\n{rows}\n|actor parameters|"
+                                 f"{counts['actor']}|\n|critic parameters|{counts['critic']}|", env_steps)
         per_rank = self.cfg.designs // ranks
         split = f", over {ranks} processes of {per_rank} design{'s' * (per_rank > 1)} each" if ranks > 1 else ""
         print(f"{self.cfg.arch} on {self.cfg.robot}: {self.cfg.num_worlds} worlds "
               f"(M={self.cfg.designs} designs x K={self.cfg.tradeoffs} trade-offs x C={self.cfg.trials} trials{split}), "
               f"actor {counts['actor']:,} / critic {counts['critic']:,} parameters, device {self.cfg.device}", flush=True)
         if self.progress:
-            from tqdm import tqdm
-
-            self.bar = tqdm(total=self.cfg.iterations * self.cfg.steps_per_iteration, initial=env_steps,
-                            unit="step", unit_scale=True, dynamic_ncols=True)
+            note = compile_note(self.cfg.robot, device)
+            if note:
+                print(note, flush=True)
+            self._open_bar(env_steps, "compiling kernels" if note else "first iteration")
         self._t_last = time.perf_counter()
+
+    def _open_bar(self, env_steps: int, first: str | None = None) -> None:
+        """The progress bar from `env_steps`; during the first iteration (`first`: what it does) one
+        without an ETA, replaced by the full bar when that iteration ends."""
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=self.cfg.iterations * self.cfg.steps_per_iteration, initial=env_steps, unit="step",
+                        unit_scale=True, dynamic_ncols=True, desc=first, bar_format=first and FIRST_BAR,
+                        leave=first is None)
+        self._first_bar = first is not None
 
     @staticmethod
     def _flat(d: dict, prefix: str = "") -> dict:
@@ -102,14 +134,16 @@ class TrainLogger:
             scalars[f"losses/{key}"] = float(out[key])
         for name, value in zip(self.objective_names, out["explained_variance"].tolist()):
             scalars[f"losses/explained_variance_{name}"] = value
-        for tag, value in scalars.items():
-            if value == value:  # NaN: no episode ended in this iteration
-                self.writer.add_scalar(tag, value, step)
+        self._scalars({tag: value for tag, value in scalars.items() if value == value}, step)  # NaN: no episode ended
         if scalars["charts/scalarised_return"] == scalars["charts/scalarised_return"]:
             self.last_return = scalars["charts/scalarised_return"]
         self._record({"iteration": iteration, "env_steps": step, **scalars})
         if self.bar is not None:
-            self.bar.update(n)
+            if self._first_bar:  # its time held the kernels' compile or load: a new bar, timed from now
+                self.bar.close()
+                self._open_bar(step)
+            else:
+                self.bar.update(n)
             self.bar.set_postfix(ret=f"{self.last_return:.1f}",
                                  sps=f"{scalars['charts/env_steps_per_s']:.3g}", refresh=False)
 
@@ -118,19 +152,26 @@ class TrainLogger:
         if not self.enabled:
             return
         step = env_steps
-        self.writer.add_scalar(f"{kind}/hypervolume", result["hypervolume"], step)
-        self.writer.add_scalar(f"{kind}/spacing", result["spacing"], step)
-        self.writer.add_scalar(f"{kind}/hypervolume_vs_wall_s", result["hypervolume"], int(self.wall_s))
+        self._scalars({f"{kind}/hypervolume": result["hypervolume"], f"{kind}/spacing": result["spacing"]}, step)
+        self._scalars({f"{kind}/hypervolume_vs_wall_s": result["hypervolume"]}, int(self.wall_s))
         self._record({"iteration": iteration, "env_steps": step, f"{kind}/hypervolume": result["hypervolume"],
                       f"{kind}/spacing": result["spacing"], "charts/wall_s": self.wall_s})
         message = (f"iteration {iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
                    f"spacing {result['spacing']:.4g}")
         (self.bar.write if self.bar is not None else print)(message)
 
+    def _tensorboard(self):
+        """Where a TensorBoard write fails (its thread raises at the next call), the error names the folder."""
+        return writing(self.run_dir / "tensorboard")
+
+    def _scalars(self, scalars: dict[str, float], step: int) -> None:
+        with self._tensorboard():
+            for tag, value in scalars.items():
+                self.writer.add_scalar(tag, value, step)
+
     def _record(self, row: dict[str, Any]) -> None:
         """Append the row to history.jsonl at once, so a killed run loses none."""
-        with open(self.run_dir / "history.jsonl", "a") as f:
-            f.write(json.dumps(row) + "\n")
+        append_line(self.run_dir / "history.jsonl", json.dumps(row))
 
     def state_dict(self) -> dict[str, Any]:
         return {"wall_s": self.wall_s}
@@ -147,8 +188,9 @@ class TrainLogger:
         if self.bar is not None:
             self.bar.close()
         if self.writer is not None:
-            self.writer.flush()
-            self.writer.close()
+            with self._tensorboard():
+                self.writer.flush()
+                self.writer.close()
         history = self.run_dir / "history.jsonl"
         if history.exists():
             from mocha_torch.plots import plot_history

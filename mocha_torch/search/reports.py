@@ -12,6 +12,7 @@ from torch.utils._pytree import tree_map
 
 from envs import get_robot
 from envs.builder import design_mjcf
+from mocha_torch.files import write_text, writing
 from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
 from mocha_torch.runner.run import Run
 from mocha_torch.search.design_front import (
@@ -28,7 +29,7 @@ def _jsonable(x):
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
+    with writing(path), open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -37,7 +38,7 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 def _tensorboard(run: Run, scalars: dict[str, float]) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
-    with SummaryWriter(str(run.path / "tensorboard")) as writer:
+    with writing(run.path / "tensorboard"), SummaryWriter(str(run.path / "tensorboard")) as writer:
         for tag, value in scalars.items():
             writer.add_scalar(tag, value, run.env_steps)
 
@@ -76,14 +77,14 @@ def write_pareto(run: Run, result: dict, tensorboard: bool = True) -> Path:
                              "feasible_evaluations": s["feasible_evaluations"],
                              **seed_metrics(s)} for s in result["seeds"]],
                "leg_symmetry": leg_symmetry(robot.design_names, front["designs"])}
-    (out / "summary.json").write_text(json.dumps(_jsonable(summary), indent=2))
-    (out / "front.json").write_text(json.dumps(_jsonable({"robot": robot.name, "objectives": robot.objective_names,
-                                                          "constraints": constraints, "front": rows}), indent=2))
+    write_text(out / "summary.json", json.dumps(_jsonable(summary), indent=2))
+    write_text(out / "front.json", json.dumps(_jsonable({"robot": robot.name, "objectives": robot.objective_names,
+                                                         "constraints": constraints, "front": rows}), indent=2))
     unique = np.unique(front["designs"], axis=0)
     for stale in (out / "designs").glob("design_*.xml"):  # from an earlier write with another best seed
         stale.unlink()
     for i, d in enumerate(unique):
-        (out / "designs" / f"design_{i:03d}.xml").write_text(design_mjcf(robot, d))
+        write_text(out / "designs" / f"design_{i:03d}.xml", design_mjcf(robot, d))
     names = robot.objective_names
     arch = "MDH" if run.config.arch == "mdh" else "MDMLP"
     plot_front({f"{arch} + NSGA-III archive front": archive.returns[archive_front(archive)],
@@ -113,7 +114,7 @@ def write_generalist(run: Run, result: dict) -> Path:
     chosen = []
     for label, d in result["chosen"].items():
         slug = label.replace(" ", "_")
-        (out / f"{slug}.xml").write_text(design_mjcf(robot, d))
+        write_text(out / f"{slug}.xml", design_mjcf(robot, d))
         g = (result["constraint_values"] or {}).get(label)
         chosen.append({"label": label, "hypervolume": result["front_hypervolumes"][label], **design_columns(robot, d),
                        **constraint_columns(g), **({} if g is None else {"feasible": bool(np.all(g <= 0.0))})})
@@ -124,7 +125,7 @@ def write_generalist(run: Run, result: dict) -> Path:
                "stopped": result["stopped"], "final_length": result["final_length"],
                "evaluated": len(result["designs"]), "feasible_evaluated": result["feasible_evaluated"],
                "tradeoffs": result["tradeoffs"], "designs": chosen}
-    (out / "generalist.json").write_text(json.dumps(_jsonable(summary), indent=2))
+    write_text(out / "generalist.json", json.dumps(_jsonable(summary), indent=2))
     plot_fixed_design_fronts(result["fronts"], result["front_hypervolumes"], robot.objective_names, out / "fronts.png")
     _tensorboard(run, {"search/generalist_hypervolume": result["front_hypervolumes"]["generalist"]})
     return out
