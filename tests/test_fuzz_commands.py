@@ -1,7 +1,8 @@
-"""Fuzzing `mocha-torch evaluate`, `export-design`, `render`, `gallery` and `explore`: generated
-options, paths and robot names on a copy of a tiny searched run. Valid values are cheap (a few
-control steps, frames of 8 to 32 pixels), so a command that passes every check runs for real;
-`explore --serve` stops where it would start serving (`Accepted`)."""
+"""Fuzzing `mocha-torch evaluate`, `export`, `export-design`, `render`, `gallery` and `explore`:
+generated options, paths and robot names on a copy of a tiny searched run. Valid values are cheap
+(a few control steps, frames of 8 to 32 pixels, a bundle of the tiny run's policy), so a command
+that passes every check runs for real; `explore --serve` stops where it would start serving
+(`Accepted`)."""
 
 from __future__ import annotations
 
@@ -23,6 +24,14 @@ EVALUATE = commands(["evaluate"], [
     option("--trials", one(number_texts(small_ints(1, 2)))), option("--steps", one(number_texts(small_ints(1, 3)))),
     option("--seed", one(number_texts(small_ints(0, 3)))), option("--device", one(DEVICES), "device"),
 ], RUN, then=["--design", D6, "--tradeoff", W3, "--trials", "1", "--steps", "2"])
+FROM_SET = option("--from-set", paths("{run}/pareto/front.json", "{run}/pareto/summary.json", "{run}/pareto/front.csv"))
+BUNDLE = commands(["export"], [
+    option("--design", one(DESIGNS), "design"), option("--tradeoff", one(TRADEOFFS), "trade-off"), FROM_SET,
+    option("--index", one(number_texts(small_ints(0, 3)))),
+    option("-o", paths("{tmp}/b", "{tmp}/b/c", "{run}/bundle", "{tmp}/\udcff"), "--output", "bundle"),
+    option("--trials", one(number_texts(small_ints(1, 2)))), option("--steps", one(number_texts(small_ints(1, 3)))),
+    option("--seed", one(number_texts(small_ints(0, 3)))), option("--device", one(DEVICES), "device"),
+], RUN, then=["--design", D6, "--tradeoff", W3, "--trials", "1", "--steps", "2", "-o", "{tmp}/b"])
 EXPORT = st.tuples(commands(["export-design"], [
     option("--design", one(DESIGNS), "design"), option("-o", paths("{tmp}/x.xml", "-", "{tmp}/\udcff.xml"), "--output"),
 ], one(ROBOTS).map(lambda robot: (robot, ("robot", "design"))), then=["--design", D6, "-o", "{tmp}/x.xml"]),
@@ -31,8 +40,7 @@ EXPORT = st.tuples(commands(["export-design"], [
 FRAME = one(number_texts(small_ints(8, 32)))
 RENDER = commands(["render"], [
     option("--design", one(DESIGNS), "design"), option("--tradeoff", one(TRADEOFFS), "trade-off"),
-    option("--from-set", paths("{run}/pareto/front.json", "{run}/pareto/summary.json", "{run}/pareto/front.csv")),
-    option("--index", one(number_texts(small_ints(0, 3)))), option("--trajectory", paths(), "trajectory"),
+    FROM_SET, option("--index", one(number_texts(small_ints(0, 3)))), option("--trajectory", paths(), "trajectory"),
     option("--save-trajectory", paths("{tmp}/t.npz", "{run}/t.npz")), option("--no-video", st.just([])),
     option("-o", paths("{tmp}/v.gif", "{tmp}/v.mp4", "{tmp}/v.GIF", "{tmp}/v.avi", "{tmp}/\udcff.gif"), "--output",
            "video"),
@@ -59,6 +67,7 @@ def check_command(tiny_searched_run_dir, command):
 
 
 test_evaluate, test_evaluate_long = fuzz(15, 500, command=EVALUATE)(check_command)
+test_export, test_export_long = fuzz(8, 300, command=BUNDLE)(check_command)
 test_export_design, test_export_design_long = fuzz(15, 400, command=EXPORT)(check_command)
 test_render, test_render_long = fuzz(15, 500, command=RENDER)(check_command)
 test_gallery, test_gallery_long = fuzz(8, 300, command=GALLERY)(check_command)
