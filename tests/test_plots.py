@@ -1,16 +1,12 @@
 """Figures from run histories: what each one draws comes from the rows, and bad input is named."""
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mocha_torch.plots import plot_gallery, plot_run_comparison, pyplot, read_history
-
-ROOT = Path(__file__).resolve().parent.parent
+from scripts import run_script
 
 
 def write_history(path, hypervolumes):
@@ -64,8 +60,7 @@ def fake_searched_run(path, objectives, returns, leg_symmetry=None):
 
 
 def compare_fronts(*args):
-    return subprocess.run([sys.executable, str(ROOT / "benchmarks/compare_fronts.py"), *map(str, args)],
-                          capture_output=True, text=True, cwd=ROOT)
+    return run_script("compare_fronts.py", *args)
 
 
 def test_front_comparison_overlays_runs_and_tabulates_their_files(tmp_path):
@@ -96,8 +91,7 @@ def test_front_comparison_of_two_robots_is_refused(tmp_path):
 
 
 def learning_check(*args):
-    return subprocess.run([sys.executable, str(ROOT / "benchmarks/learning_check.py"), *map(str, args)],
-                          capture_output=True, text=True, cwd=ROOT)
+    return run_script("learning_check.py", *args)
 
 
 def searched_run_with_hypervolume(path, hypervolume):
@@ -137,8 +131,7 @@ def test_throughput_plot_draws_each_stage_of_each_variant(tmp_path):
             {"robot": "cheetah", "worlds": 16384, "physics_steps_per_s": 3e6, "train_mdh_steps_per_s_bf16": 5e5}]
     result = tmp_path / "t.json"
     result.write_text(json.dumps({"system": {"device": "cuda", "card": "H100"}, "rows": rows}))
-    done = subprocess.run([sys.executable, str(ROOT / "benchmarks/plot_throughput.py"), result, "-o", tmp_path / "t.png"],
-                          capture_output=True, text=True, cwd=ROOT)
+    done = run_script("plot_throughput.py", result, "-o", tmp_path / "t.png")
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[:3] == ["cheetah (a) physics (H100): 4096 worlds 1e+06, 16384 worlds 3e+06",
                                             "cheetah (d) training, MDH (H100): 4096 worlds 2e+05",

@@ -812,7 +812,7 @@ def _wait_for_iteration(process: subprocess.Popen, checkpoint: Path, at_least: i
     pytest.fail(f"no checkpoint of iteration >= {at_least} within {timeout} s")
 
 
-def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path):
+def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS)),
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -823,11 +823,9 @@ def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path):
     killed_at = load_checkpoint(run / "checkpoint.pt")["iteration"]  # the last one written before the kill
     assert killed_at >= 2
     target = killed_at + 2
-    resumed = subprocess.run([sys.executable, "-m", "mocha_torch", "train", "cheetah", "--resume", str(run),
-                              "--steps", str(target * TINY_STEPS), "--progress", "false"],
-                             capture_output=True, text=True, timeout=90)
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
-    assert f"resuming {run} at iteration {killed_at} ({killed_at * TINY_STEPS:,} env steps)" in resumed.stdout
+    capsys.readouterr()
+    main(["train", "cheetah", "--resume", str(run), "--steps", str(target * TINY_STEPS), "--progress", "false"])
+    assert f"resuming {run} at iteration {killed_at} ({killed_at * TINY_STEPS:,} env steps)" in capsys.readouterr().out
     state = load_checkpoint(run / "checkpoint.pt")
     assert state["iteration"] == target and state["env_steps"] == target * TINY_STEPS
     # The resumed process logged exactly the iterations after the checkpoint. The killed process's

@@ -4,10 +4,7 @@ produce every file a designer uses."""
 import csv
 import json
 import shutil
-import subprocess
-import sys
 from itertools import combinations
-from pathlib import Path
 
 import mujoco
 import pytest
@@ -17,6 +14,7 @@ from envs import get_robot
 from mocha_torch.cli import main
 from mocha_torch.runner import Trainer
 from mocha_torch.runner.config import build_config
+from scripts import run_script
 
 OBJECTIVES = list(get_robot("cheetah").objective_names)
 TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "eval_every": 0,
@@ -188,10 +186,9 @@ def test_search_metrics_reach_tensorboard(run_dir):
 
 
 def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_path):
-    script = Path(__file__).resolve().parent.parent / "benchmarks/front_over_training.py"
-    command = [sys.executable, str(script), f"tiny={run_dir}", "-o", str(tmp_path / "curves.png"), "--pop-size", "8",
-               "--generations", "1", "--trials", "1", "--eval-points", "10", "--steps", "10"]
-    done = subprocess.run(command, capture_output=True, text=True)
+    options = ["-o", tmp_path / "curves.png", "--pop-size", "8", "--generations", "1", "--trials", "1",
+               "--eval-points", "10", "--steps", "10"]
+    done = run_script("front_over_training.py", f"tiny={run_dir}", *options)
     assert done.returncode == 0, done.stderr
     saved = json.loads((run_dir / "front_over_training.json").read_text())
     # two iterations, each kept; the final checkpoint.pt is iteration 2 again and is not searched twice
@@ -200,18 +197,16 @@ def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_pa
     assert all(r["hypervolume"] > 0 for r in saved["rows"]) and (tmp_path / "curves.png").stat().st_size > 1000
     history = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
     assert saved["rows"][1]["wall_s"] == [r for r in history if r["iteration"] == 2][0]["charts/wall_s"]
-    again = subprocess.run(command, capture_output=True, text=True)  # same search: nothing searched again
+    again = run_script("front_over_training.py", f"tiny={run_dir}", *options)  # same search: nothing searched again
     assert again.returncode == 0 and "env steps, hypervolume" not in again.stdout
     assert json.loads((run_dir / "front_over_training.json").read_text()) == saved
-    untrained = subprocess.run([sys.executable, str(script), f"x={tmp_path}", "-o", str(tmp_path / "c.png")],
-                               capture_output=True, text=True)
+    untrained = run_script("front_over_training.py", f"x={tmp_path}", "-o", tmp_path / "c.png")
     assert untrained.returncode != 0 and "--keep-checkpoints N" in untrained.stderr
     # without its checkpoints (as a GPU run comes back) the run is drawn from its saved rows
     copy = tmp_path / "no_checkpoints"
     shutil.copytree(run_dir, copy, ignore=shutil.ignore_patterns("checkpoint*.pt"))
-    drawn = subprocess.run([*command[:2], f"tiny={copy}", *command[3:]], capture_output=True, text=True)
+    drawn = run_script("front_over_training.py", f"tiny={copy}", *options)
     assert drawn.returncode == 0, drawn.stderr
     assert json.loads((copy / "front_over_training.json").read_text()) == saved
-    other = subprocess.run([*command[:2], f"tiny={copy}", *command[3:], "--pop-size", "9"], capture_output=True,
-                           text=True)
+    other = run_script("front_over_training.py", f"tiny={copy}", *options, "--pop-size", "9")
     assert other.returncode != 0 and "holds another search" in other.stderr and "no checkpoint" in other.stderr

@@ -70,7 +70,7 @@ def test_resumed_seeds_continue_as_lone_runs(tmp_path):
 def test_the_cli_trains_resumes_and_evaluates_seeds_as_lone_runs(tmp_path, capsys):
     """The real cheetah with its quick evaluation: seed 1 of `--seeds 0 1` is `--seed 1` alone,
     evaluations included, and `--resume RUN` continues every seed."""
-    options = [*TINY_OPTIONS, "--eval-every", "1", "--steps", str(2 * TINY_STEPS)]
+    options = [*TINY_OPTIONS, "--eval-every", "1", "--eval-steps", "10", "--steps", str(2 * TINY_STEPS)]
     main(["train", "cheetah", *options, "--seeds", "0", "1", "--run-dir", str(tmp_path / "group")])
     main(["train", "cheetah", *options, "--seed", "1", "--run-dir", str(tmp_path / "alone")])
     rows = history(tmp_path / "group" / "seed1")
@@ -108,7 +108,7 @@ def start_training(run: Path, *options: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
-def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_path):
+def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     process = start_training(run, "--seeds", "0", "1")
     _wait_for_iteration(process, run / "seed1" / "checkpoint.pt", at_least=2)
@@ -117,12 +117,10 @@ def test_kill_9_then_resume_continues_every_seed_from_its_last_checkpoint(tmp_pa
     process.stdout.close()
     killed_at = {seed: load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] for seed in (0, 1)}
     target = max(killed_at.values()) + 2
-    resumed = subprocess.run([sys.executable, "-m", "mocha_torch", "train", "cheetah", "--resume", str(run),
-                              "--steps", str(target * TINY_STEPS), "--progress", "false"],
-                             capture_output=True, text=True, timeout=120)
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    main(["train", "cheetah", "--resume", str(run), "--steps", str(target * TINY_STEPS), "--progress", "false"])
+    printed = capsys.readouterr().out
     for seed, at in killed_at.items():  # each from its own checkpoint (the kill may fall between them)
-        assert f"resuming {run / f'seed{seed}'} at iteration {at} " in resumed.stdout
+        assert f"resuming {run / f'seed{seed}'} at iteration {at} " in printed
         assert load_checkpoint(run / f"seed{seed}" / "checkpoint.pt")["iteration"] == target
         rows = [json.loads(line) for line in (run / f"seed{seed}" / "history.jsonl").read_text().splitlines()]
         assert [r["iteration"] for r in rows][-(target - at):] == list(range(at + 1, target + 1))
