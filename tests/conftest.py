@@ -67,3 +67,34 @@ def tiny_searched_run_dir(tiny_run_dir, tmp_path_factory):
     with contextlib.redirect_stdout(io.StringIO()):
         main(["pareto", str(path), "--pop-size", "3", "--generations", "1", "--eval-points", "3", "--steps", "2"])
     return path
+
+
+@pytest.fixture(scope="session")
+def kept_run_dir(tmp_path_factory):
+    """A tiny cheetah run of two iterations, each checkpoint kept (`TINY` of test_search_end_to_end.py),
+    shared by the searches', the renderer's and the explorer's tests: each searches a copy."""
+    from mocha_torch.runner import Trainer
+    from mocha_torch.runner.config import build_config
+    from test_search_end_to_end import STEPS_PER_ITERATION, TINY
+
+    path = tmp_path_factory.mktemp("kept") / "run"
+    Trainer(build_config({**TINY, "steps": 2 * STEPS_PER_ITERATION}), path).run()
+    return path
+
+
+@pytest.fixture(scope="session")
+def constrained_run_dir(kept_run_dir, tmp_path_factory):
+    """A copy of `kept_run_dir` searched by `pareto` under test_search_end_to_end.py's `CONSTRAINTS`,
+    and what the search printed."""
+    import contextlib
+    import io
+    import shutil
+
+    from mocha_torch.cli import main
+    from test_search_end_to_end import CONSTRAINTS, PARETO_TINY, constraint_options
+
+    path, printed = tmp_path_factory.mktemp("constrained") / "run", io.StringIO()
+    shutil.copytree(kept_run_dir, path)
+    with contextlib.redirect_stdout(printed):
+        main(["pareto", str(path), *PARETO_TINY, *constraint_options(CONSTRAINTS)])
+    return path, printed.getvalue()

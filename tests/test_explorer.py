@@ -13,11 +13,9 @@ from pathlib import Path
 
 import mujoco
 import pytest
-from test_search_end_to_end import GENERALIST_TINY, PARETO_TINY, STEPS_PER_ITERATION, TINY
+from test_search_end_to_end import CONSTRAINTS, GENERALIST_TINY, PARETO_TINY
 
 from mocha_torch.cli import main
-from mocha_torch.runner import Trainer
-from mocha_torch.runner.config import build_config
 
 CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -25,9 +23,10 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-backg
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
+def run_dir(kept_run_dir, tmp_path_factory):
+    """A copy of the tiny run of two kept iterations (conftest.py), searched by pareto and generalist."""
     path = tmp_path_factory.mktemp("explore") / "run"
-    Trainer(build_config({**TINY, "steps": 2 * STEPS_PER_ITERATION}), path).run()
+    shutil.copytree(kept_run_dir, path)
     main(["pareto", str(path), *PARETO_TINY])
     main(["generalist", str(path), *GENERALIST_TINY])
     return path
@@ -205,13 +204,9 @@ def test_serve_rebuilds_the_page_on_each_request(run_dir, tmp_path):
         server.server_close()
 
 
-def test_a_constrained_search_shows_each_constraints_value(browser, run_dir, tmp_path):
+def test_a_constrained_search_shows_each_constraints_value(browser, constrained_run_dir, tmp_path):
     """A point's panel lists every --constraint of the search with its value g (g <= 0: it holds)."""
-    from test_search_end_to_end import CONSTRAINTS, _constraint_texts
-
-    run = tmp_path / "run"
-    shutil.copytree(run_dir, run)
-    main(["pareto", str(run), *PARETO_TINY, *_constraint_texts(CONSTRAINTS)])
+    run, _ = constrained_run_dir  # conftest.py: searched with PARETO_TINY under CONSTRAINTS
     main(["explore", str(run), "--no-pictures", "-o", str(tmp_path / "page.html")])
     page = open_page(browser, (tmp_path / "page.html").as_uri())
     page.click("#table-body tr[data-id='0']")

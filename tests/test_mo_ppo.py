@@ -30,6 +30,8 @@ M, K, C, T = 2, 4, 2, 6
 G, N = M * K, M * K * C
 SMALL = NetworkSizes(encoder_hidden=(32, 32), embedding_dim=8, base_hidden=(16, 16, 8), mlp_widths=(),
                      mlp_hidden_layers=3)
+ONE_LAYER = NetworkSizes(encoder_hidden=(16,), embedding_dim=8, base_hidden=(8,), mlp_widths=(), mlp_hidden_layers=1)
+"""One hidden layer each: fewer kernels for torch.compile to build (each costs seconds on a CPU)."""
 
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
@@ -40,10 +42,11 @@ def ppo_cfg(**fields) -> PPOConfig:
     return PPOConfig(**{"minibatch_mode": "contexts", "minibatches": 4, **fields})
 
 
-def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0, **speed) -> MOPPO:
+def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0,
+              sizes: NetworkSizes = SMALL, **speed) -> MOPPO:
     """MOPPO over tiny networks, reproducibly initialised; ``speed``: its speed switches."""
     torch.manual_seed(init_seed)
-    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
+    actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, sizes)
     return MOPPO(actor, critic, cfg or ppo_cfg(), M, K, C, "cpu", seed=seed, **speed)
 
 
@@ -423,8 +426,8 @@ def test_compiled_loss_gradient_and_update_match_plain(arch: str) -> None:
     from torch._dynamo.utils import counters
 
     contexts = make_contexts()
-    storage = rollout(make_algo(arch), contexts, seed=1)  # leaves both generators below untouched
-    plain, compiled = make_algo(arch), make_algo(arch, compile_loss=True)
+    storage = rollout(make_algo(arch, sizes=ONE_LAYER), contexts, seed=1)  # leaves both generators below untouched
+    plain, compiled = make_algo(arch, sizes=ONE_LAYER), make_algo(arch, sizes=ONE_LAYER, compile_loss=True)
     batch = plain.prepare(storage, contexts)
     compiled.prepare(storage, contexts)  # the trajectory length comes from the rollout
     mb = plain.layout.select(batch, torch.arange(G // ppo_cfg().minibatches))  # the update's minibatch shape

@@ -12,7 +12,6 @@ import torch
 
 from envs import get_robot
 from mocha_torch.cli import main
-from mocha_torch.runner import Trainer
 from mocha_torch.runner.config import build_config
 from scripts import run_script
 
@@ -27,9 +26,10 @@ GENERALIST_TINY = ["--budget", "8", "--batch", "4", "--n-init", "4", "--tradeoff
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
+def run_dir(kept_run_dir, tmp_path_factory):
+    """A copy of the tiny run of two kept iterations (conftest.py), which this module's searches write into."""
     path = tmp_path_factory.mktemp("e2e") / "run"
-    Trainer(build_config({**TINY, "steps": 2 * STEPS_PER_ITERATION}), path).run()  # two iterations
+    shutil.copytree(kept_run_dir, path)
     return path
 
 
@@ -117,17 +117,14 @@ CONSTRAINTS = ["bthigh + bshin <= 2.5", "mass < 24"]
 """Each cuts off a share of the cheetah's designs (mass runs from 16.7 to 31.0 kg)."""
 
 
-def _constraint_texts(options: list[str]) -> list[str]:
-    return [option for pair in zip(["--constraint"] * len(options), options) for option in pair]
+def constraint_options(constraints: list[str]) -> list[str]:
+    return [option for pair in zip(["--constraint"] * len(constraints), constraints) for option in pair]
 
 
-def test_constrained_pareto_records_every_constraint_and_keeps_to_them(run_dir, tmp_path, capsys):
+def test_constrained_pareto_records_every_constraint_and_keeps_to_them(constrained_run_dir):
     from envs.builder import compile_design
 
-    run = tmp_path / "run"
-    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
-    main(["pareto", str(run), *PARETO_TINY, *_constraint_texts(CONSTRAINTS)])
-    printed = capsys.readouterr().out
+    run, printed = constrained_run_dir  # conftest.py: searched with PARETO_TINY under CONSTRAINTS
     assert f"subject to {CONSTRAINTS[0]} and {CONSTRAINTS[1]}" in printed and "of the design space satisfies" in printed
     out = run / "pareto"
     summary = json.loads((out / "summary.json").read_text())
@@ -150,7 +147,7 @@ def test_constrained_pareto_records_every_constraint_and_keeps_to_them(run_dir, 
 def test_constrained_generalist_chooses_feasible_designs_and_records_them(run_dir, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
-    main(["generalist", str(run), *GENERALIST_TINY, *_constraint_texts(CONSTRAINTS)])
+    main(["generalist", str(run), *GENERALIST_TINY, *constraint_options(CONSTRAINTS)])
     assert "budget (cpu): SCBO batches of 4 designs" in capsys.readouterr().out
     summary = json.loads((run / "generalist" / "generalist.json").read_text())
     assert summary["constraints"] == CONSTRAINTS and 0 < summary["feasible_evaluated"] <= summary["evaluated"]

@@ -113,13 +113,20 @@ def case(request):
     return robot, teacher, actions
 
 
+@pytest.fixture(scope="module")
+def case_drift(case) -> np.ndarray:
+    """`drift` of the case's batched env as built, per world (computed once per robot)."""
+    robot, teacher, actions = case
+    return drift(robot, make(robot), teacher, actions)
+
+
 def tolerance(errors: np.ndarray) -> float:
     return 20 * max(errors[:N_ORIGINAL].max(), 1e-7)
 
 
-def test_batched_dynamics_match_c_mujoco_for_every_design(case):
-    robot, teacher, actions = case
-    errors = drift(robot, make(robot), teacher, actions)
+def test_batched_dynamics_match_c_mujoco_for_every_design(case, case_drift):
+    robot, teacher, _ = case
+    errors = case_drift
     tol = tolerance(errors)
     print(f"\n{robot.name} ({'teacher-forced' if teacher else 'free-running'}): original drift "
           f"{errors[:N_ORIGINAL].max():.2e}, tolerance {tol:.2e}, worst design {errors.max():.2e}")
@@ -127,11 +134,10 @@ def test_batched_dynamics_match_c_mujoco_for_every_design(case):
 
 
 @pytest.mark.parametrize("field", ["dof_invweight0", "body_invweight0"])
-def test_leaving_a_derived_field_at_the_original_breaks_the_match(case, field):
+def test_leaving_a_derived_field_at_the_original_breaks_the_match(case, case_drift, field):
     robot, teacher, actions = case
     env = make(robot)
-    original_errors = drift(robot, make(robot), teacher, actions)
     view = env.sim.field_views[field]
     view.copy_(view[0:1].expand_as(view).clone())  # world 0 holds the original design
     errors = drift(robot, env, teacher, actions)
-    assert errors.max() > tolerance(original_errors)
+    assert errors.max() > tolerance(case_drift)

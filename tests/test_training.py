@@ -156,7 +156,8 @@ def test_compiled_collection_matches_plain(tmp_path, recompute):
     from torch._dynamo.eval_frame import _debug_get_cache_entry_list
 
     torch._dynamo.reset()  # so that the compiled code checked below is this test's
-    trainers = [toy_trainer(tmp_path / str(c), **{"speed.collect_compile": c, "ppo.recompute": recompute})
+    one_layer = {"network.encoder_hidden": (16,), "network.base_hidden": (16,)}  # fewer kernels to compile
+    trainers = [toy_trainer(tmp_path / str(c), **{"speed.collect_compile": c, "ppo.recompute": recompute}, **one_layer)
                 for c in (False, True)]
     steps = [RolloutCollector._act_step, RolloutCollector._record_step]
     if recompute == "update":
