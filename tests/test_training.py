@@ -46,11 +46,26 @@ def policy_speed(run, tradeoff, design):
 
 
 BF16_FUSED_ADAM = {"speed.bf16": True, "speed.fused_adam": True, "network.embedding_dim": 32}
-LEARNING_STEPS = 2560 * 120
-"""120 iterations. The authors' LeCun-initialised encoders start the task embedding 2.4x smaller
-than He's did (rms 0.15 against 0.37 at these sizes), so the context-dependent part ``W f`` of the
-generated weights grows about 5x slower at first; at 60 iterations, enough under He, the MDH
-learned at 4 of seeds 0 to 5, at 120 at all six (docs/training.md)."""
+LEARNING_ITERATIONS, CHECK_EVERY = 120, 20
+"""At most 120 iterations, the policy checked every 20 (training resumed in between, which is
+exact: test_resumed_run_equals_uninterrupted_run); the test ends at the first check it passes.
+The authors' LeCun-initialised encoders start the task embedding 2.4x smaller than He's did (rms
+0.15 against 0.37 at these sizes), so the context-dependent part ``W f`` of the generated weights
+grows about 5x slower at first; at 60 iterations, enough under He, the MDH learned at 4 of seeds
+0 to 5, at 120 at all six (docs/training.md). At seed 0 the checks passed first at 80 (MDH), 40
+(MDMLP) and 20 (bf16) iterations."""
+
+
+def learned(run) -> tuple[bool, dict[str, float]]:
+    """Whether `run`'s policy learned the trade-off and the design on the toy env, and its numbers."""
+    design = [1 / 3, 0.5]  # top speed 0.5
+    run_corner, energy_corner = policy_speed(run, [1, 0], design), policy_speed(run, [0, 1], design)
+    # Same observation, two designs: the run-corner policy heads for each design's top speed.
+    obs = torch.tensor([[0.0, 0.5]])
+    slow, fast = (run.policy([1, 0], [d0, 0.5])(obs).item() for d0 in (0.0, 1.0))  # best 0.3 and 0.9
+    numbers = {"iteration": run.iteration, "run_corner": run_corner, "energy_corner": energy_corner,
+               "slow": slow, "fast": fast}
+    return run_corner > 0.35 and abs(energy_corner) < 0.1 and fast - slow > 0.2, numbers
 
 
 @pytest.mark.parametrize("arch, fast", [("mdh", {}), ("mlp", {}), ("mdh", BF16_FUSED_ADAM)],
@@ -58,17 +73,15 @@ learned at 4 of seeds 0 to 5, at 120 at all six (docs/training.md)."""
 def test_training_learns_the_tradeoff_and_the_design(tmp_path, arch, fast):
     # bf16 with a 32-unit embedding: with this toy's 16 units it learned at 1 of seeds 0 to 3
     # (at seed 0 every unit died), with 32 at all four (docs/performance.md).
-    trainer = toy_trainer(tmp_path, arch=arch, steps=LEARNING_STEPS, **fast)
+    trainer = toy_trainer(tmp_path, arch=arch, steps=2560 * CHECK_EVERY, **fast)
     assert trainer.actor.hidden_dtype == (torch.bfloat16 if fast else torch.float32)
     trainer.run()
-    run = load_run(tmp_path / "run")
-    design = [1 / 3, 0.5]  # top speed 0.5
-    run_corner, energy_corner = policy_speed(run, [1, 0], design), policy_speed(run, [0, 1], design)
-    assert run_corner > 0.35 and abs(energy_corner) < 0.1, (run_corner, energy_corner)
-    # Same observation, two designs: the run-corner policy heads for each design's top speed.
-    obs = torch.tensor([[0.0, 0.5]])
-    slow, fast = (run.policy([1, 0], [d0, 0.5])(obs).item() for d0 in (0.0, 1.0))  # best 0.3 and 0.9
-    assert fast - slow > 0.2, (slow, fast)
+    while not (result := learned(load_run(tmp_path / "run")))[0] and trainer.iteration < LEARNING_ITERATIONS:
+        cfg = trainer.cfg
+        trainer = Trainer.resume(tmp_path / "run", {"steps": cfg.steps + 2560 * CHECK_EVERY},
+                                 env=ToyEnv(cfg.num_worlds, seed=cfg.seed))
+        trainer.run()
+    assert result[0], result[1]
 
 
 def test_resumed_run_equals_uninterrupted_run(tmp_path):
