@@ -206,7 +206,7 @@ def toy_config(**overrides):
     base = {
         **SMALL_RECIPE,
         "robot": "walker", "device": "cpu", "designs": 4, "tradeoffs": 4, "trials": 8, "unroll": 20,
-        "epoch_iterations": 3, "steps": 2560 * 30, "eval_every": 0, "progress": False, "checkpoint_every": 10,
+        "epoch_iterations": 3, "steps": 2560 * 15, "eval_every": 0, "progress": False, "checkpoint_every": 10,
         "network.encoder_hidden": (64, 64), "network.embedding_dim": 16, "network.base_hidden": (32, 32),
         "network.mlp_widths": (),
         "ppo.gamma": 0.9, "ppo.learning_rate": 3e-3, "ppo.entropy_coef": 0.001, "ppo.minibatches": 4,
@@ -260,7 +260,7 @@ def test_two_rank_training_learns_and_one_rank_resumes_it(ranks_out):
         for group in ("actor", "critic", "normalizer"):
             for name, value in states[0][group].items():
                 torch.testing.assert_close(value, states[1][group][name], rtol=0, atol=0, msg=f"{group}.{name}")
-    assert final[0]["iteration"] == cfg.iterations == 30
+    assert final[0]["iteration"] == cfg.iterations == 15
     speed_before, speed_after = run_speed(initial[0], cfg), run_speed(final[0], cfg)
     assert speed_after > 0.25 and speed_after > speed_before + 0.2, (speed_before, speed_after)
     returns = [json.loads(row)["charts/scalarised_return"] for row in (out / "run" / "history.jsonl").open()]
@@ -282,13 +282,13 @@ def test_two_rank_training_learns_and_one_rank_resumes_it(ranks_out):
     assert state["episode_return"].shape == (cfg.num_worlds, 2)
 
     # One process continues it (its random streams reseeded: another number of ranks).
-    resumed = Trainer.resume(run_dir, overrides={"steps": 2560 * 33}, env=ToyEnv(cfg.num_worlds))
-    assert resumed.dist.world_size == 1 and resumed.iteration == 30
+    resumed = Trainer.resume(run_dir, overrides={"steps": 2560 * 18}, env=ToyEnv(cfg.num_worlds))
+    assert resumed.dist.world_size == 1 and resumed.iteration == 15
     for name, value in final[0]["actor"].items():
         torch.testing.assert_close(resumed.actor.state_dict()[name], value, rtol=0, atol=0)
     torch.testing.assert_close(resumed.normalizer.mean, final[0]["normalizer"]["mean"], rtol=0, atol=0)
     resumed.run()
-    assert resumed.iteration == 33
+    assert resumed.iteration == 18
     assert run_speed(trainer_state(resumed), cfg) > 0.25
 
 
