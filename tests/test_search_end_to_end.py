@@ -20,9 +20,9 @@ TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "tria
         "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2, "network.encoder_hidden": (16, 16),
         "network.embedding_dim": 8, "network.base_hidden": (16, 16), "network.mlp_widths": ()}
 STEPS_PER_ITERATION = build_config(TINY).steps_per_iteration
-PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "30"]
+PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "10"]
 GENERALIST_TINY = ["--budget", "8", "--batch", "4", "--n-init", "4", "--tradeoffs", "4", "--front-tradeoffs", "5",
-                   "--steps", "30", "--front-steps", "30"]
+                   "--steps", "10", "--front-steps", "10"]
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def test_pareto_writes_both_fronts_the_designs_and_plots(run_dir, capsys):
 
     main(["pareto", str(run_dir), *PARETO_TINY, "--seeds", "0", "1"])
     printed = capsys.readouterr().out
-    assert "budget (cpu): population 8 x 2 generations (16 evaluations), 1 rollout of 30 steps, 2 seeds" in printed
+    assert "budget (cpu): population 8 x 2 generations (16 evaluations), 1 rollout of 10 steps, 2 seeds" in printed
     assert "archive front (every evaluation): hypervolume" in printed and "Design Pareto set (re-evaluated)" in printed
     out = run_dir / "pareto"
     summary = json.loads((out / "summary.json").read_text())
