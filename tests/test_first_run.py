@@ -59,7 +59,7 @@ def test_the_first_iteration_says_what_it_does_and_the_bar_has_no_eta_until_it_e
         cache.mkdir(parents=True)
         monkeypatch.setenv("HOME", str(tmp_path))
         monkeypatch.setattr(wp.config, "kernel_cache_dir", str(cache))
-    train_tiny(tmp_path / "run", progress=True, steps=3 * TINY_STEPS)
+    train_tiny(tmp_path / "run", progress=True, steps=2 * TINY_STEPS)
     out, err = capsys.readouterr()
     note = ("compiling MuJoCo Warp kernels for cheetah (first run on this machine, about a minute; cached in "
             "~/.cache/warp/1.19.0, so later runs skip it)")

@@ -5,9 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from mocha_torch.checks import check_count
-from mocha_torch.files import write_text
 from mocha_torch.cli.inputs import DEVICE_HELP, check_device, check_output_file, device_note, parse_vector
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
+from mocha_torch.files import write_text
 
 
 def add_view_parsers(sub) -> None:

@@ -111,7 +111,7 @@ class MochaGymEnv(gymnasium.Env):
         obs, rewards, terminated, truncated, info = self._env.step(
             torch.as_tensor(action[None], device=self._env.device), self._no_noise)
         self._state = self._env.reached[0][0], self._env.reached[1][0]
-        obs = info["final_obs"] if terminated[0] else obs  # the world has already restarted: show the state that ended it
+        obs = info["final_obs"] if terminated[0] else obs  # the world restarted already: the state that ended it
         return (obs[0].cpu().numpy(), rewards[0].cpu().numpy(), bool(terminated[0]), False,
                 {"diverged": bool(info["diverged"][0])})
 

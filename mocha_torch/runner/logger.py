@@ -72,8 +72,8 @@ class TrainLogger:
 
         self.run_dir.mkdir(parents=True, exist_ok=True)
         write_text(self.run_dir / "config.json", json.dumps(self.cfg.to_dict(), indent=2))
-        append_line(self.run_dir / SYSTEM_FILE,  # one row per start: a resumed run may move machines
-                    json.dumps({"iteration": iteration, "device": device_name(device), "processes": ranks, **versions()}))
+        start = {"iteration": iteration, "device": device_name(device), "processes": ranks, **versions()}
+        append_line(self.run_dir / SYSTEM_FILE, json.dumps(start))  # one row per start: a resumed run may move machines
         self.writer = SummaryWriter(str(self.run_dir / "tensorboard"), purge_step=env_steps or None)
         counts = param_counts
         rows = "\n".join(f"|{k}|{v}|" for k, v in self._flat(self.cfg.to_dict()).items())
