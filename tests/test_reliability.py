@@ -465,6 +465,8 @@ CASES: list[Case] = [
     # --- writing files -----------------------------------------------------------------------
     cli("writing files", f"render {{run}} --design {D6} --tradeoff {W3} --steps 2 --save-trajectory /dev/full "
         "--no-video", "exit 1", "No space left on device: /dev/full", "the free disk space"),
+    cli("writing files", f"export {{run}} --design {D6} --tradeoff {W3} -o /proc/mocha-torch/x", "exit 1",
+        "cannot write to -o /proc/mocha-torch/x", "choose a writable directory", fuzzed=True),
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),

@@ -157,6 +157,14 @@ def test_bad_video_options_get_a_clear_error(trajectory, tmp_path, args, message
         main(["render", "--trajectory", str(tmp_path / "t.npz"), *SMALL, *(a.format(tmp=tmp_path) for a in args)])
 
 
+def test_a_camera_the_model_lacks_is_refused_before_the_rollout_is_saved(run_dir, tmp_path):  # noqa: F811
+    """Found by fuzzing: `--save-trajectory` had written the rollout before the camera was refused."""
+    with pytest.raises(SystemExit, match="the cheetah model has no camera ''; use side"):
+        main(["render", str(run_dir), "--design", "0.5,0.5,0.5,0.5,0.5,0.5", "--tradeoff", "0.2,0.3,0.5", "--steps",
+              "2", *SMALL, "-o", str(tmp_path / "v.gif"), "--save-trajectory", str(tmp_path / "t.npz"), "--camera", ""])
+    assert not any(tmp_path.iterdir())
+
+
 def test_a_saved_trajectory_is_checked_when_loaded(trajectory, tmp_path):
     dataclasses.replace(trajectory, robot="dog").save(tmp_path / "dog.npz")
     with pytest.raises(ValueError, match="unknown robot 'dog'; choose one of: cheetah, hopper, walker"):

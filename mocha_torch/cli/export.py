@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from mocha_torch.cli.inputs import parse_vector, robot_argument, robot_help
+from mocha_torch.cli.inputs import check_writable, parse_vector, robot_argument, robot_help
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
 from mocha_torch.files import write_text
 
@@ -43,7 +43,7 @@ def cmd_export(args) -> None:
     from mocha_torch.export.bundle import check_folder
 
     check_rollout_options(args)
-    check_folder(args.output)
+    check_writable(check_folder(args.output), "-o")  # before the rollouts and the ONNX check
     run, tradeoff, design = run_and_pair(args)
     source = {"set": str(Path(args.from_set).absolute()), "index": args.index} if args.from_set else {}
     try:

@@ -95,7 +95,7 @@ def _render_rollout(args):
 
 def cmd_render(args) -> None:
     from mocha_torch.render import RenderSetupError
-    from mocha_torch.render.frames import render_trajectory
+    from mocha_torch.render.frames import check_camera, render_trajectory
     from mocha_torch.render.trajectory import Trajectory
     from mocha_torch.render.video import check_video_options, write_video
 
@@ -115,6 +115,8 @@ def cmd_render(args) -> None:
         if args.save_trajectory:
             check_output_file(args.save_trajectory, "--save-trajectory")
         traj = Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
+        if args.output:  # before anything is written
+            check_camera(traj.mjcf, traj.robot, args.camera)
         if args.save_trajectory:
             traj.save(args.save_trajectory)
             print(f"wrote {args.save_trajectory}")

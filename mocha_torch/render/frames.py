@@ -55,6 +55,13 @@ def tracking_camera(model: mujoco.MjModel, size: float) -> mujoco.MjvCamera:
     return camera
 
 
+def check_camera(mjcf: str, robot: str, camera: str | None) -> None:
+    """Refuse a `camera` that the design's model does not have (None: the tracking camera)."""
+    model = mujoco.MjModel.from_xml_string(mjcf)
+    if camera is not None and camera not in {model.camera(i).name for i in range(model.ncam)}:
+        raise ValueError(f"the {robot} model has no camera {camera!r}; use side, or none for the tracking camera")
+
+
 class StateRenderer:
     """Pictures `[height, width, 3]` (uint8) of one design's states, one `draw(qpos, qvel)` at a time.
 
@@ -63,10 +70,9 @@ class StateRenderer:
 
     def __init__(self, mjcf: str, robot: str, width: int, height: int, camera: str | None = None,
                  start_qpos: np.ndarray | None = None):
+        check_camera(mjcf, robot, camera)
         use_gl_backend()
         self.model = scene_model(mjcf, width, height)
-        if camera is not None and camera not in {self.model.camera(i).name for i in range(self.model.ncam)}:
-            raise ValueError(f"the {robot} model has no camera {camera!r}; use side, or none for the tracking camera")
         size = robot_size(self.model, self.model.key("start").qpos if start_qpos is None else start_qpos)
         self.view = camera or tracking_camera(self.model, size)
         self.data = mujoco.MjData(self.model)
