@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import io
 import json
 import os
 import random
@@ -782,6 +783,14 @@ def test_a_file_name_that_is_not_utf8_is_printed_escaped(tmp_path, capsys):
 
 def test_readme_python_api_load_run_exists():
     assert "load_run" in mt.__all__ and callable(mt.load_run)  # README.md's `run = mt.load_run(...)`
+
+
+def test_a_full_stdout_is_named(monkeypatch):
+    """`export-design` (no -o) redirected to a full disk: the error names where it wrote."""
+    with io.TextIOWrapper(open("/dev/full", "wb", buffering=0), write_through=True) as full:  # nothing left to flush
+        monkeypatch.setattr(sys, "stdout", full)
+        with pytest.raises(SystemExit, match="error: No space left on device: /dev/full; check the path"):
+            main(["export-design", "cheetah", "--design", D6])
 
 
 def test_policy_accepts_numpy_and_float64_observations(fx):

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mocha_torch.cli.inputs import check_writable, parse_vector, robot_argument, robot_help
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
-from mocha_torch.files import write_text
+from mocha_torch.files import write_text, writing
 
 
 def add_export_parsers(sub) -> None:
@@ -63,7 +63,9 @@ def cmd_export_design(args: argparse.Namespace) -> None:
 
     xml = mt.design_mjcf(args.robot, parse_vector(args.design, "design"))
     if args.output == "-":
-        sys.stdout.write(xml)
+        with writing(getattr(sys.stdout, "name", "stdout")):  # "<stdout>", redirected to a full disk too
+            sys.stdout.write(xml)
+            sys.stdout.flush()
     else:
         try:
             write_text(args.output, xml)
