@@ -25,7 +25,7 @@ from typing import Any
 
 from envs import get_robot
 from envs.parametric import ParametricRobot
-from mocha_torch.files import read_text, reading
+from mocha_torch.files import append_line, read_text, reading, write_text
 
 CHECKPOINT = "checkpoint.pt"
 ITERATION_KEY = "charts/env_steps_per_s"
@@ -44,8 +44,7 @@ def read_jsonl(path: str | Path) -> list[dict]:
 
 def append_jsonl(path: Path, row: dict[str, Any]) -> None:
     """Append one row at once, so that a killed process loses none."""
-    with open(path, "a") as f:
-        f.write(json.dumps(row) + "\n")
+    append_line(path, json.dumps(row))
 
 
 @dataclass(frozen=True)
@@ -177,7 +176,7 @@ class RunDir(Folder):
 
     def write_config(self, config: dict) -> None:
         self.path.mkdir(parents=True, exist_ok=True)
-        self.config_file.write_text(json.dumps(config, indent=2))
+        write_text(self.config_file, json.dumps(config, indent=2))
 
     def append_history(self, row: dict[str, Any]) -> None:
         append_jsonl(self.history_file, row)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import io
 import json
 import os
 import random
@@ -448,6 +449,9 @@ CASES: list[Case] = [
     api(G, 'mocha_torch.gym.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])', "TypeError",
         "seed must be one int", "every world draws from one generator",
         lambda fx: mg.make_vec("cheetah", num_envs=2).reset(seed=[1, 2])),
+    api(G, 'mocha_torch.gym.make_vec("cheetah", num_envs=2, render_world=2)', "ValueError",
+        "render_world 2 is not a world of these 2", "choose 0 to 1",
+        lambda fx: mg.make_vec("cheetah", num_envs=2, render_world=2)),
     api(G, 'mocha_torch.gym.make("cheetah")', "MissingExtraError", "mocha_torch.gym needs gymnasium (not installed here)",
         "pip install 'mocha-torch[gym]'", lambda fx: mg.make("cheetah"), without=("gymnasium",)),
     # --- mocha-torch explore ----------------------------------------------------------------
@@ -459,6 +463,13 @@ CASES: list[Case] = [
         "search the run again with `mocha-torch pareto RUN_DIR`",
         files={"run/config.json": _run_config,
                "run/pareto/front.csv": "w_tilde_run\n0.5\n"}, fuzzed=True),
+    cli("CLI explore", "explore {run} --no-pictures -o /dev/full", "exit 1", "No space left on device: /dev/full",
+        "the free disk space", fuzzed=True),
+    # --- writing files -----------------------------------------------------------------------
+    cli("writing files", f"render {{run}} --design {D6} --tradeoff {W3} --steps 2 --save-trajectory /dev/full "
+        "--no-video", "exit 1", "No space left on device: /dev/full", "the free disk space"),
+    cli("writing files", f"export {{run}} --design {D6} --tradeoff {W3} -o /proc/mocha-torch/x", "exit 1",
+        "cannot write to -o /proc/mocha-torch/x", "choose a writable directory", fuzzed=True),
     # --- devices -----------------------------------------------------------------------------
     cli("device", "train cheetah --device cuda", "exit 1", "--device cuda was asked for but torch sees no GPU",
         "use --device cpu", gpu_less=True),
@@ -595,8 +606,9 @@ def one_thread():
 
 
 @pytest.fixture(scope="module")
-def run_dir(tiny_run_dir) -> Path:
-    return tiny_run_dir
+def run_dir(tiny_searched_run_dir) -> Path:
+    """A trained run with a Design Pareto front, as `explore` needs."""
+    return tiny_searched_run_dir
 
 
 @pytest.fixture(scope="module")
@@ -776,6 +788,14 @@ def test_readme_python_api_load_run_exists():
     assert "load_run" in mt.__all__ and callable(mt.load_run)  # README.md's `run = mt.load_run(...)`
 
 
+def test_a_full_stdout_is_named(monkeypatch):
+    """`export-design` (no -o) redirected to a full disk: the error names where it wrote."""
+    with io.TextIOWrapper(open("/dev/full", "wb", buffering=0), write_through=True) as full:  # nothing left to flush
+        monkeypatch.setattr(sys, "stdout", full)
+        with pytest.raises(SystemExit, match="error: No space left on device: /dev/full; check the path"):
+            main(["export-design", "cheetah", "--design", D6])
+
+
 def test_policy_accepts_numpy_and_float64_observations(fx):
     policy = fx.run.policy([0.2, 0.3, 0.5], [0.5] * 6)
     reference = policy(torch.zeros(3, 17))
@@ -806,7 +826,7 @@ def _wait_for_iteration(process: subprocess.Popen, checkpoint: Path, at_least: i
     pytest.fail(f"no checkpoint of iteration >= {at_least} within {timeout} s")
 
 
-def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path):
+def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path, capsys):
     run = tmp_path / "run"
     process = subprocess.Popen(_train_command(run, *TINY_OPTIONS, "--steps", str(1000 * TINY_STEPS)),
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -817,11 +837,9 @@ def test_kill_9_then_resume_continues_from_the_last_checkpoint(tmp_path):
     killed_at = load_checkpoint(run / "checkpoint.pt")["iteration"]  # the last one written before the kill
     assert killed_at >= 2
     target = killed_at + 2
-    resumed = subprocess.run([sys.executable, "-m", "mocha_torch", "train", "cheetah", "--resume", str(run),
-                              "--steps", str(target * TINY_STEPS), "--progress", "false"],
-                             capture_output=True, text=True, timeout=90)
-    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
-    assert f"resuming {run} at iteration {killed_at} ({killed_at * TINY_STEPS:,} env steps)" in resumed.stdout
+    capsys.readouterr()
+    main(["train", "cheetah", "--resume", str(run), "--steps", str(target * TINY_STEPS), "--progress", "false"])
+    assert f"resuming {run} at iteration {killed_at} ({killed_at * TINY_STEPS:,} env steps)" in capsys.readouterr().out
     state = load_checkpoint(run / "checkpoint.pt")
     assert state["iteration"] == target and state["env_steps"] == target * TINY_STEPS
     # The resumed process logged exactly the iterations after the checkpoint. The killed process's

@@ -4,10 +4,7 @@ produce every file a designer uses."""
 import csv
 import json
 import shutil
-import subprocess
-import sys
 from itertools import combinations
-from pathlib import Path
 
 import mujoco
 import pytest
@@ -15,23 +12,24 @@ import torch
 
 from envs import get_robot
 from mocha_torch.cli import main
-from mocha_torch.runner import Trainer
 from mocha_torch.runner.options import build_config
+from scripts import run_script
 
 OBJECTIVES = list(get_robot("cheetah").objective_names)
 TINY = {"robot": "cheetah", "device": "cpu", "designs": 2, "tradeoffs": 4, "trials": 2, "unroll": 8, "eval_every": 0,
         "keep_checkpoints": 1, "progress": False, "ppo.minibatches": 2, "network.encoder_hidden": (16, 16),
         "network.embedding_dim": 8, "network.base_hidden": (16, 16), "network.mlp_widths": ()}
 STEPS_PER_ITERATION = build_config(TINY).steps_per_iteration
-PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "30"]
+PARETO_TINY = ["--pop-size", "8", "--generations", "2", "--trials", "1", "--eval-points", "10", "--steps", "10"]
 GENERALIST_TINY = ["--budget", "8", "--batch", "4", "--n-init", "4", "--tradeoffs", "4", "--front-tradeoffs", "5",
-                   "--steps", "30", "--front-steps", "30"]
+                   "--steps", "10", "--front-steps", "10"]
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory):
+def run_dir(kept_run_dir, tmp_path_factory):
+    """A copy of the tiny run of two kept iterations (conftest.py), which this module's searches write into."""
     path = tmp_path_factory.mktemp("e2e") / "run"
-    Trainer(build_config({**TINY, "steps": 2 * STEPS_PER_ITERATION}), path).run()  # two iterations
+    shutil.copytree(kept_run_dir, path)
     return path
 
 
@@ -40,7 +38,7 @@ def test_pareto_writes_both_fronts_the_designs_and_plots(run_dir, capsys):
 
     main(["pareto", str(run_dir), *PARETO_TINY, "--seeds", "0", "1"])
     printed = capsys.readouterr().out
-    assert "budget (cpu): population 8 x 2 generations (16 evaluations), 1 rollout of 30 steps, 2 seeds" in printed
+    assert "budget (cpu): population 8 x 2 generations (16 evaluations), 1 rollout of 10 steps, 2 seeds" in printed
     assert "archive front (every evaluation): hypervolume" in printed and "Design Pareto set (re-evaluated)" in printed
     out = run_dir / "pareto"
     summary = json.loads((out / "summary.json").read_text())
@@ -119,17 +117,14 @@ CONSTRAINTS = ["bthigh + bshin <= 2.5", "mass < 24"]
 """Each cuts off a share of the cheetah's designs (mass runs from 16.7 to 31.0 kg)."""
 
 
-def _constraint_texts(options: list[str]) -> list[str]:
-    return [option for pair in zip(["--constraint"] * len(options), options) for option in pair]
+def constraint_options(constraints: list[str]) -> list[str]:
+    return [option for pair in zip(["--constraint"] * len(constraints), constraints) for option in pair]
 
 
-def test_constrained_pareto_records_every_constraint_and_keeps_to_them(run_dir, tmp_path, capsys):
+def test_constrained_pareto_records_every_constraint_and_keeps_to_them(constrained_run_dir):
     from envs.builder import compile_design
 
-    run = tmp_path / "run"
-    shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
-    main(["pareto", str(run), *PARETO_TINY, *_constraint_texts(CONSTRAINTS)])
-    printed = capsys.readouterr().out
+    run, printed = constrained_run_dir  # conftest.py: searched with PARETO_TINY under CONSTRAINTS
     assert f"subject to {CONSTRAINTS[0]} and {CONSTRAINTS[1]}" in printed and "of the design space satisfies" in printed
     out = run / "pareto"
     summary = json.loads((out / "summary.json").read_text())
@@ -152,7 +147,7 @@ def test_constrained_pareto_records_every_constraint_and_keeps_to_them(run_dir, 
 def test_constrained_generalist_chooses_feasible_designs_and_records_them(run_dir, tmp_path, capsys):
     run = tmp_path / "run"
     shutil.copytree(run_dir, run, ignore=shutil.ignore_patterns("pareto", "generalist"))
-    main(["generalist", str(run), *GENERALIST_TINY, *_constraint_texts(CONSTRAINTS)])
+    main(["generalist", str(run), *GENERALIST_TINY, *constraint_options(CONSTRAINTS)])
     assert "budget (cpu): SCBO batches of 4 designs" in capsys.readouterr().out
     summary = json.loads((run / "generalist" / "generalist.json").read_text())
     assert summary["constraints"] == CONSTRAINTS and 0 < summary["feasible_evaluated"] <= summary["evaluated"]
@@ -188,10 +183,9 @@ def test_search_metrics_reach_tensorboard(run_dir):
 
 
 def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_path):
-    script = Path(__file__).resolve().parent.parent / "benchmarks/front_over_training.py"
-    command = [sys.executable, str(script), f"tiny={run_dir}", "-o", str(tmp_path / "curves.png"), "--pop-size", "8",
-               "--generations", "1", "--trials", "1", "--eval-points", "10", "--steps", "10"]
-    done = subprocess.run(command, capture_output=True, text=True)
+    options = ["-o", tmp_path / "curves.png", "--pop-size", "8", "--generations", "1", "--trials", "1",
+               "--eval-points", "10", "--steps", "10"]
+    done = run_script("front_over_training.py", f"tiny={run_dir}", *options)
     assert done.returncode == 0, done.stderr
     saved = json.loads((run_dir / "front_over_training.json").read_text())
     # two iterations, each kept; the final checkpoint.pt is iteration 2 again and is not searched twice
@@ -200,18 +194,16 @@ def test_front_over_training_searches_every_kept_checkpoint_once(run_dir, tmp_pa
     assert all(r["hypervolume"] > 0 for r in saved["rows"]) and (tmp_path / "curves.png").stat().st_size > 1000
     history = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
     assert saved["rows"][1]["wall_s"] == [r for r in history if r["iteration"] == 2][0]["charts/wall_s"]
-    again = subprocess.run(command, capture_output=True, text=True)  # same search: nothing searched again
+    again = run_script("front_over_training.py", f"tiny={run_dir}", *options)  # same search: nothing searched again
     assert again.returncode == 0 and "env steps, hypervolume" not in again.stdout
     assert json.loads((run_dir / "front_over_training.json").read_text()) == saved
-    untrained = subprocess.run([sys.executable, str(script), f"x={tmp_path}", "-o", str(tmp_path / "c.png")],
-                               capture_output=True, text=True)
+    untrained = run_script("front_over_training.py", f"x={tmp_path}", "-o", tmp_path / "c.png")
     assert untrained.returncode != 0 and "--keep-checkpoints N" in untrained.stderr
     # without its checkpoints (as a GPU run comes back) the run is drawn from its saved rows
     copy = tmp_path / "no_checkpoints"
     shutil.copytree(run_dir, copy, ignore=shutil.ignore_patterns("checkpoint*.pt"))
-    drawn = subprocess.run([*command[:2], f"tiny={copy}", *command[3:]], capture_output=True, text=True)
+    drawn = run_script("front_over_training.py", f"tiny={copy}", *options)
     assert drawn.returncode == 0, drawn.stderr
     assert json.loads((copy / "front_over_training.json").read_text()) == saved
-    other = subprocess.run([*command[:2], f"tiny={copy}", *command[3:], "--pop-size", "9"], capture_output=True,
-                           text=True)
+    other = run_script("front_over_training.py", f"tiny={copy}", *options, "--pop-size", "9")
     assert other.returncode != 0 and "holds another search" in other.stderr and "no checkpoint" in other.stderr

@@ -7,8 +7,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from mocha_torch.cli.inputs import parse_vector, robot_argument, robot_help
+from mocha_torch.cli.inputs import check_writable, parse_vector, robot_argument, robot_help
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
+from mocha_torch.files import write_text, writing
 
 
 def add_export_parsers(sub) -> None:
@@ -42,7 +43,7 @@ def cmd_export(args) -> None:
     from mocha_torch.export.bundle import check_folder
 
     check_rollout_options(args)
-    check_folder(args.output)
+    check_writable(check_folder(args.output), "-o")  # before the rollouts and the ONNX check
     run, tradeoff, design = run_and_pair(args)
     source = {"set": str(Path(args.from_set).absolute()), "index": args.index} if args.from_set else {}
     try:
@@ -62,10 +63,12 @@ def cmd_export_design(args: argparse.Namespace) -> None:
 
     xml = mt.design_mjcf(args.robot, parse_vector(args.design, "design"))
     if args.output == "-":
-        sys.stdout.write(xml)
+        with writing(getattr(sys.stdout, "name", "stdout")):  # "<stdout>", redirected to a full disk too
+            sys.stdout.write(xml)
+            sys.stdout.flush()
     else:
         try:
-            Path(args.output).write_text(xml)
+            write_text(args.output, xml)
         except OSError as e:
             raise SystemExit(f"error: cannot write -o {args.output} ({e.strerror or e}); "
                              f"check that its folder exists and is writable") from None

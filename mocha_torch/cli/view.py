@@ -7,6 +7,7 @@ from pathlib import Path
 from mocha_torch.checks import check_count
 from mocha_torch.cli.inputs import DEVICE_HELP, check_device, check_output_file, device_note, parse_vector
 from mocha_torch.cli.rollouts import add_pair_options, add_rollout_options, check_rollout_options, run_and_pair
+from mocha_torch.files import write_text
 
 
 def add_view_parsers(sub) -> None:
@@ -93,7 +94,7 @@ def _render_rollout(args):
 
 def cmd_render(args) -> None:
     from mocha_torch.render import RenderSetupError
-    from mocha_torch.render.frames import render_trajectory
+    from mocha_torch.render.frames import check_camera, render_trajectory
     from mocha_torch.render.trajectory import Trajectory
     from mocha_torch.render.video import check_video_options, write_video
 
@@ -113,6 +114,8 @@ def cmd_render(args) -> None:
         if args.save_trajectory:
             check_output_file(args.save_trajectory, "--save-trajectory")
         traj = Trajectory.load(args.trajectory) if args.trajectory else _render_rollout(args)
+        if args.output:  # before anything is written
+            check_camera(traj.mjcf, traj.robot, args.camera)
         if args.save_trajectory:
             traj.save(args.save_trajectory)
             print(f"wrote {args.save_trajectory}")
@@ -169,6 +172,6 @@ def cmd_explore(args) -> None:
     except (NoSearchError, RuntimeError) as e:
         raise SystemExit(f"error: {e}") from None
     check_output_file(output, "-o")
-    output.write_text(page)
+    write_text(output, page)
     print(f"wrote {output} ({len(page) / 1e6:.1f} MB, {time.perf_counter() - start:.1f} s); open it in a browser")
 

@@ -17,6 +17,7 @@ from mocha_torch.columns import design_columns
 from mocha_torch.export.policy import (ACTION_OUTPUT, OBS_INPUT, DeployedPolicy, onnx_actions, onnx_bytes,
                                        probe_observations)
 from mocha_torch.evaluation import pair_returns
+from mocha_torch.files import write_bytes
 from mocha_torch.policy import TrainedPolicy
 from mocha_torch.system import versions
 
@@ -99,7 +100,7 @@ def export_bundle(run: TrainedPolicy, tradeoff, design, folder: str | Path, tria
                 "bundle.json": (json.dumps(bundle, indent=2) + "\n").encode()}
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in contents.items():  # whole files or none: each is renamed into place once written
-        (folder / f".{name}.partial").write_bytes(data)
+        write_bytes(folder / f".{name}.partial", data)
     for name in contents:
         os.replace(folder / f".{name}.partial", folder / name)
     return bundle

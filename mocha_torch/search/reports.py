@@ -13,6 +13,7 @@ import numpy as np
 from envs.builder import design_mjcf
 from envs.parametric import design_to_scales
 from mocha_torch.columns import candidate_row, constraint_columns, design_columns
+from mocha_torch.files import write_text, writing
 from mocha_torch.plots import plot_fixed_design_fronts, plot_front, plot_link_scales
 from mocha_torch.policy import TrainedPolicy
 from mocha_torch.search.constraints import mirrored_links
@@ -23,20 +24,20 @@ from mocha_torch.search.results import (
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
+    with writing(path), open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
 
 
 def _write_json(path: Path, content) -> None:
-    path.write_text(json.dumps(content.to_json(), indent=2))
+    write_text(path, json.dumps(content.to_json(), indent=2))
 
 
 def _tensorboard(run: TrainedPolicy, scalars: dict[str, float]) -> None:
     from torch.utils.tensorboard import SummaryWriter
 
-    with SummaryWriter(str(run.dir.tensorboard)) as writer:
+    with writing(run.dir.tensorboard), SummaryWriter(str(run.dir.tensorboard)) as writer:
         for tag, value in scalars.items():
             writer.add_scalar(tag, value, run.env_steps)
 
@@ -94,7 +95,7 @@ def write_pareto(run: TrainedPolicy, result: ParetoResult, tensorboard: bool = T
     for stale in files.design_files():  # from an earlier write with another best seed
         stale.unlink()
     for i, d in enumerate(np.unique(front.designs, axis=0)):
-        files.design_file(i).write_text(design_mjcf(robot, d))
+        write_text(files.design_file(i), design_mjcf(robot, d))
     names = robot.objective_names
     arch = "MDH" if run.policy.arch == "mdh" else "MDMLP"
     plot_front({f"{arch} + NSGA-III archive front": archive.returns[archive_front(archive)],
@@ -119,7 +120,7 @@ def write_generalist(run: TrainedPolicy, result: GeneralistResult) -> Path:
     files.path.mkdir(parents=True, exist_ok=True)
     chosen = []
     for label, d in result.chosen.items():
-        files.design_file(label).write_text(design_mjcf(robot, d))
+        write_text(files.design_file(label), design_mjcf(robot, d))
         g = (result.constraint_values or {}).get(label)
         chosen.append({"label": label, "hypervolume": result.front_hypervolumes[label], **design_columns(robot, d),
                        **constraint_columns(g), **({} if g is None else {"feasible": bool(np.all(g <= 0.0))})})
