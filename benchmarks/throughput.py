@@ -4,7 +4,8 @@
   (b) env: rewards, observations, automatic resets on top of (a)
   (c) rollout: the training loop's collection with the MDH acting (normaliser, sampling, storage)
   (d) training: collection plus the MO-PPO update, for the MDH and for the MDMLP
-  seeds: S runs of (d) trained side by side in one process (`train --seeds`): aggregate env steps/s
+  seeds: (d) for S seeds trained as one batch (`train --seeds`): aggregate env steps/s, against one
+         seed and against (a) at S times the worlds; the largest S that fits the device
   set_designs: compiling M distinct designs on the host and writing them into the batch
 
   python benchmarks/throughput.py [--robot cheetah|walker|ant|all] [--worlds 4096 16384] [--json FILE]
@@ -185,36 +186,52 @@ def measure_training(robot: str, worlds: int, device: torch.device, repeats: int
 
 
 def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, preset: str, variant: str,
-                  arch: str, counts: list[int], options: list[str] = ()) -> dict:
-    """Full iterations of S runs trained side by side in this process (`train --seeds`), each of
-    `worlds` worlds, for each S of `counts` (1 first): aggregate env steps/s, its ratio to S = 1,
-    and peak memory."""
+                  arch: str, counts: list[int], options: list[str], physics: dict) -> dict:
+    """Full iterations of S seeds trained as one batch (`train --seeds`), each seed of `worlds`
+    worlds, for each S of `counts` (1 first): the aggregate env steps/s, its ratio to S = 1 in this
+    process, the physics alone at S x `worlds` worlds (each S's ceiling; `physics`: `measure`'s
+    arguments but the world count) and the ratio to it, and peak memory. Out of GPU memory ends the
+    counts: `seeds_ARCH[_VARIANT]_largest` is the largest S that fit."""
+    import gc
     import tempfile
 
-    from mocha_torch.runner.seeds import side_by_side, start_seeds, train_iterations
+    from mocha_torch.runner.trainer import Trainer
 
     cfg = training_config(robot, preset, device, variant, list(options), worlds, arch)
-    row, tag = {}, f"{arch}{suffix(variant)}"
+    row, tag = {f"seeds_{arch}{suffix(variant)}_largest": 0}, f"{arch}{suffix(variant)}"
     for count in sorted({1, *counts}):
         if device.type == "cuda":
             torch.cuda.reset_peak_memory_stats(device)
-        with tempfile.TemporaryDirectory() as run_dir:
-            trainers = start_seeds(cfg, range(count), run_dir)
-            side_by_side(trainers)
-            for _ in range(2):
-                train_iterations(trainers)  # warm-up: first epoch, kernel loads, graph captures
-            times = []
-            for _ in range(repeats):
-                out = train_iterations(trainers)[0]
-                times.append(out["collect_s"] + out["learn_s"])
-            rate = count * cfg.steps_per_iteration / statistics.median(times)
-            row[f"seeds{count}_{tag}_steps_per_s"] = rate
-            row[f"seeds{count}_{tag}_ratio"] = rate / row[f"seeds1_{tag}_steps_per_s"]
-            row[f"seeds{count}_{tag}_memory_gib"] = peak_memory_gib(device)
-            print(f"{robot} {count} seed(s) x {cfg.num_worlds} worlds {arch} {variant}: {rate:.3e} env steps/s in "
-                  f"all, {row[f'seeds{count}_{tag}_ratio']:.2f}x one seed, memory {peak_memory_gib(device):.1f} GiB",
-                  flush=True)
-            del trainers
+        try:
+            with tempfile.TemporaryDirectory() as run_dir:
+                trainer = Trainer(cfg, run_dir, seeds=range(count))
+                for _ in range(2):
+                    trainer.train_iteration()  # warm-up: first epoch, kernel loads, graph captures
+                times = []
+                for _ in range(repeats):
+                    out = trainer.train_iteration()
+                    times.append(out["collect_s"] + out["learn_s"])
+                memory = peak_memory_gib(device)
+                del trainer, out
+            ceiling = measure(robot, count * cfg.num_worlds, device, **physics)["physics_steps_per_s"]
+        except RuntimeError as e:  # torch.cuda.OutOfMemoryError is one; Warp's allocator raises RuntimeError
+            if "out of memory" not in str(e).lower():
+                raise
+            print(f"{robot} {count} seeds x {cfg.num_worlds} worlds {arch} {variant}: out of memory; "
+                  f"{row[f'seeds_{tag}_largest']} seed(s) fit", flush=True)
+            break
+        finally:
+            gc.collect()
+            if device.type == "cuda":
+                torch.cuda.empty_cache()
+        rate = count * cfg.steps_per_iteration / statistics.median(times)
+        key = f"seeds{count}_{tag}"
+        row |= {f"{key}_steps_per_s": rate, f"{key}_ratio": rate / row.get(f"seeds1_{tag}_steps_per_s", rate),
+                f"{key}_physics_steps_per_s": ceiling, f"{key}_physics_ratio": rate / ceiling,
+                f"{key}_memory_gib": memory, f"seeds_{tag}_largest": count}
+        print(f"{robot} {count} seed(s) x {cfg.num_worlds} worlds {arch} {variant}: {rate:.3e} env steps/s in "
+              f"all, {row[f'{key}_ratio']:.2f}x one seed, {rate / ceiling:.3f} of the physics alone at "
+              f"{count * cfg.num_worlds} worlds ({ceiling:.3e}/s), memory {memory:.1f} GiB", flush=True)
     return row
 
 
@@ -234,15 +251,15 @@ def main() -> None:
     parser.add_argument("--nconmax", type=int, help="contacts per world (default: the worst case)")
     parser.add_argument("--njmax", type=int, help="constraint rows per world (default: the worst case)")
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d), "
-                        "seeds (several runs side by side)")
+                        "seeds (several seeds trained as one batch)")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
                         f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
     parser.add_argument("--archs", default="mdh,mlp", help="comma-separated architectures of the training "
                         "stages: mdh, mlp (the MDMLP's iterations take seconds each)")
     parser.add_argument("--seeds", type=int, nargs="+", metavar="S",
-                        help="stage seeds: S runs trained side by side in one process (train --seeds), for each "
-                             "S given, with each variant and arch; e.g. --stages seeds --seeds 1 2 4 8")
+                        help="stage seeds: S seeds trained as one batch (train --seeds), for each S given, with "
+                             "each variant and arch; e.g. --stages seeds --seeds 1 2 4 8")
     parser.add_argument("--json", help="write the results here")
     args, options = parser.parse_known_args()  # the rest are train's config options
     device = torch.device(args.device)
@@ -268,8 +285,9 @@ def main() -> None:
     for r in robots:
         for n in worlds:
             row = {"robot": r, "worlds": n}
+            physics = {"steps": steps, "repeats": args.repeats, "designs": min(args.designs, n), "sim": sim}
             if "env" in stages:
-                row |= measure(r, n, device, steps, args.repeats, min(args.designs, n), sim)
+                row |= measure(r, n, device, **physics)
             if "train" in stages:
                 for variant in variants:
                     row |= measure_training(r, n, device, args.repeats, preset, variant, archs, options)
@@ -277,7 +295,7 @@ def main() -> None:
                 for variant in variants:
                     for arch in archs:
                         row |= measure_seeds(r, n, device, args.repeats, preset, variant, arch, args.seeds or [1, 2, 4, 8],
-                                             options)
+                                             options, physics)
             rows.append(row)
     result = {"system": describe(device), "steps": steps, "repeats": args.repeats, "preset": preset,
               "variants": {v: shlex.join([*shlex.split(VARIANTS[v]), *options]) for v in variants}, "rows": rows}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -12,6 +13,7 @@ from envs.parametric import ParametricRobot, StepContext
 from mocha_torch.checks import as_float_tensor
 from mocha_torch.sim.design_fields import compile_designs
 from mocha_torch.sim.simulator import BatchedSimulator
+from mocha_torch.streams import seed_draws
 
 # A state this far out is a simulation that blew up, even if it is still finite.
 DIVERGED_QPOS, DIVERGED_QVEL = 1e4, 1e4
@@ -42,12 +44,22 @@ class MochaEnv:
     `truncated [N]` and `info` with `final_obs [N, obs_dim]` (the observation before any
     automatic reset, for bootstrapping) and `diverged [N]` (worlds whose state blew up and
     were reset; their rewards are zero).
+
+    `seed` seeds the generator of the resets' random draws; a sequence of seeds (stacked seeds)
+    splits the worlds into as many equal blocks, each drawing from its own generator what an env
+    of that block's worlds alone would (`generators`, one per block).
     """
 
     def __init__(self, robot: ParametricRobot, num_worlds: int, device: str | torch.device = "cpu",
-                 seed: int = 0, sim: SimConfig | None = None):
-        if not isinstance(seed, int) or isinstance(seed, bool) or not -(2**63) <= seed < 2**64:
-            raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {seed!r}.")
+                 seed: int | Sequence[int] = 0, sim: SimConfig | None = None):
+        seeds = [seed] if isinstance(seed, int) else list(seed)
+        for s in seeds:
+            if not isinstance(s, int) or isinstance(s, bool) or not -(2**63) <= s < 2**64:
+                raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {s!r}.")
+        if not seeds:
+            raise ValueError("seed must be an integer or a non-empty sequence of them (one per block of worlds).")
+        if len(seeds) > 1 and num_worlds % len(seeds):
+            raise ValueError(f"{len(seeds)} seeds cannot split {num_worlds} worlds into equal blocks.")
         if sim is not None and not isinstance(sim, SimConfig):
             raise TypeError(f"sim must be a SimConfig or None, got {type(sim).__name__}.")
         self.robot = robot
@@ -55,7 +67,7 @@ class MochaEnv:
         self.cfg = sim or SimConfig()
         self.sim = BatchedSimulator(robot, num_worlds, self.device, self.cfg.nconmax, self.cfg.njmax)
         self.num_worlds = num_worlds
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.generators = [torch.Generator(device=self.device).manual_seed(s) for s in seeds]
         n, nq = num_worlds, self.sim.nq
         # Joint noise is uniform over [-noise, noise] about the start angle within the joint's
         # range, so no world starts exactly on a limit (a knife edge where float32 and float64 disagree).
@@ -148,9 +160,9 @@ class MochaEnv:
         return f"(num_worlds, nq - {self.robot.root.nq})"
 
     def reset_noise(self, out: torch.Tensor | None = None) -> torch.Tensor:
-        """The uniform draw `[N, nq - root nq]` that one step's automatic resets use, from this env's
-        generator (a rollout may draw its steps' noise ahead: `step(..., reset_noise=)`)."""
-        return torch.rand(self.reset_noise_shape, generator=self.generator, device=self.device, out=out)
+        """The uniform draw `[N, nq - root nq]` that one step's automatic resets use, each block's from
+        its generator (a rollout may draw its steps' noise ahead: `step(..., reset_noise=)`)."""
+        return seed_draws(torch.rand, self.generators, self.reset_noise_shape, self.device, out)
 
     def _reset_worlds(self, mask: torch.Tensor, u: torch.Tensor | None = None) -> None:
         """Start state plus uniform joint noise for the worlds in `mask [N]` (no host sync)."""
@@ -176,12 +188,13 @@ class MochaEnv:
 
     # --- checkpointing ----------------------------------------------------------------------
     def state_dict(self) -> dict[str, torch.Tensor]:
-        """Everything that determines the next steps: designs, physics state, counters, RNG."""
+        """Everything that determines the next steps: designs, physics state and counters (per world),
+        each block's generator state (`generators`)."""
         sim = self.sim
         return {"designs": self.designs.clone(), "qpos": sim.qpos.clone(), "qvel": sim.qvel.clone(),
                 "qacc_warmstart": sim.qacc_warmstart.clone(), "time": sim.time.clone(),
                 "root_xpos": self.root_xpos.clone(), "episode_step": self.episode_step.clone(),
-                "generator": self.generator.get_state()}
+                "generators": [g.get_state() for g in self.generators]}
 
     def load_state_dict(self, state: dict[str, torch.Tensor]) -> torch.Tensor:
         """Restore `state_dict()`; returns the current observation."""
@@ -191,7 +204,10 @@ class MochaEnv:
         if "root_xpos" in state:  # older checkpoints lack it: only the ant's rewards read it
             self.root_xpos.copy_(state["root_xpos"])
         self.episode_step.copy_(state["episode_step"])
-        self.generator.set_state(state["generator"])
+        if len(state["generators"]) != len(self.generators):
+            raise ValueError(f"{len(state['generators'])} generator states for {len(self.generators)} blocks of worlds")
+        for generator, saved in zip(self.generators, state["generators"]):
+            generator.set_state(saved)
         return self.observe()
 
     # --- stepping --------------------------------------------------------------------------

@@ -33,6 +33,8 @@ from mocha_torch.runner.checkpoint import load_checkpoint
 from mocha_torch.runner.options import build_config
 from mocha_torch.runner.distributed import Distributed, check_split, rank_seed
 from mocha_torch.runner.trainer import epoch_grid
+from mocha_torch.networks.stacked import seed_state
+from tiny_run import assert_same, checkpoint, history
 from toy_env import SMALL_RECIPE, ToyEnv, fake_rollout
 
 RANKS = 2
@@ -107,7 +109,7 @@ NO_ENTROPY = PPOConfig(entropy_coef=0.0, minibatches=1, epochs=2, learning_rate=
 def make_algo(designs: int, reduce_gradients=None, arch: str = "mdh") -> MOPPO:
     torch.manual_seed(0)
     actor, critic = build_actor_critic(arch, OBS, ACT, N_OBJ, DESIGN, SMALL)
-    return MOPPO(ContextPolicy(actor, N_OBJ), critic, NO_ENTROPY, designs, K, C, "cpu", seed=0,
+    return MOPPO(ContextPolicy(actor, N_OBJ), critic, NO_ENTROPY, designs, K, C, "cpu",
                  reduce_gradients=reduce_gradients)
 
 
@@ -131,7 +133,7 @@ def gradient_and_update(algo: MOPPO, contexts: torch.Tensor, storage: RolloutSto
     """The (reduced) loss gradient over all of `algo`'s contexts, then the weights after `update`."""
     batch = algo.prepare(storage, contexts)
     loss, _ = algo.minibatch_loss(algo.layout.select(batch, torch.arange(algo.G)), algo.entropy_noise(batch.u.shape))
-    loss.loss.backward()
+    loss.loss.sum().backward()  # [1]: one seed's
     if algo.reduce_gradients is not None:
         algo.reduce_gradients(algo.params)
     grads = [p.grad.clone() for p in algo.params]
@@ -216,9 +218,11 @@ def toy_config(**overrides):
     return build_config({**base, **overrides})
 
 
-def rank_env(cfg, dist: Distributed) -> ToyEnv:
-    """This rank's ToyEnv: its share of the worlds, its own reset-noise stream."""
-    return ToyEnv(cfg.num_worlds // dist.world_size, seed=rank_seed(cfg.seed, dist.rank))
+def rank_env(cfg, dist: Distributed, seeds: list[int] | None = None) -> ToyEnv:
+    """This rank's ToyEnv: its share of the worlds of each of `seeds` (default: `cfg.seed` alone),
+    each seed's with this rank's own reset-noise stream of that seed."""
+    seeds = [cfg.seed] if seeds is None else seeds
+    return ToyEnv(len(seeds) * cfg.num_worlds // dist.world_size, seed=[rank_seed(s, dist.rank) for s in seeds])
 
 
 def run_speed(params: dict, cfg) -> float:
@@ -236,9 +240,10 @@ def run_speed(params: dict, cfg) -> float:
     return env.x[0].item() / (env.episode_length - 1)
 
 
-def trainer_state(trainer: Trainer) -> dict:
-    return {"actor": trainer.policy.actor.state_dict(), "critic": trainer.critic.state_dict(),
-            "normalizer": trainer.policy.normalizer.state_dict(), "iteration": trainer.iteration}
+def trainer_state(trainer: Trainer, s: int = 0) -> dict:
+    """Seed `s`'s networks and statistics, as its lone run holds them."""
+    return {"actor": seed_state(trainer.policy.actor, s), "critic": seed_state(trainer.critic, s),
+            "normalizer": seed_state(trainer.policy.normalizer, s), "iteration": trainer.iteration}
 
 
 def _training_rank(dist: Distributed, out: Path) -> None:
@@ -284,9 +289,8 @@ def test_two_rank_training_learns_and_one_rank_resumes_it(ranks_out):
     # One process continues it (its random streams reseeded: another number of ranks).
     resumed = Trainer.resume(run_dir, overrides={"steps": 2560 * 33}, env=ToyEnv(cfg.num_worlds))
     assert resumed.dist.world_size == 1 and resumed.iteration == 30
-    for name, value in final[0]["actor"].items():
-        torch.testing.assert_close(resumed.policy.actor.state_dict()[name], value, rtol=0, atol=0)
-    torch.testing.assert_close(resumed.policy.normalizer.mean, final[0]["normalizer"]["mean"], rtol=0, atol=0)
+    assert_same(trainer_state(resumed)["actor"], final[0]["actor"])
+    assert_same(trainer_state(resumed)["normalizer"], final[0]["normalizer"])
     resumed.run()
     assert resumed.iteration == 33
     assert run_speed(trainer_state(resumed), cfg) > 0.25
@@ -311,6 +315,35 @@ def test_same_rank_count_resumes_exactly(ranks_out):
         for group in ("actor", "critic", "normalizer"):
             for name, value in states["full"][group].items():
                 torch.testing.assert_close(states["resumed"][group][name], value, rtol=0, atol=0)
+
+
+def _seeds_rank(dist: Distributed, out: Path) -> None:
+    """Seeds 0 and 1 stacked, and seed 1 alone, each over 2 ranks; the stacked run stopped after 3
+    iterations and resumed."""
+    cfg = toy_config(steps=2560 * 5)
+    first = Trainer(toy_config(steps=2560 * 3), out / "group", env=rank_env(cfg, dist, seeds=[0, 1]), dist=dist,
+                    seeds=[0, 1])
+    first.run()
+    stacked = Trainer.resume(out / "group", {"steps": cfg.steps}, env=rank_env(cfg, dist, seeds=[0, 1]), dist=dist)
+    stacked.run()
+    alone = Trainer(toy_config(steps=cfg.steps, seed=1), out / "alone", env=rank_env(toy_config(seed=1), dist), dist=dist)
+    alone.run()
+    torch.save({"stacked": trainer_state(stacked, 1), "alone": trainer_state(alone)}, out / f"rank{dist.rank}.pt")
+
+
+def test_a_stacked_seed_over_two_ranks_is_its_lone_run_over_two_ranks(ranks_out):
+    """`torchrun` with several seeds: each rank holds its share of every seed's worlds, and seed 1
+    of two stacked seeds (resumed once) is the lone run of seed 1 over the same ranks, bit for bit:
+    weights, statistics, checkpoint (in the single-process layout) and history."""
+    out = ranks_out / "seeds"
+    states = [torch.load(out / f"rank{r}.pt") for r in range(RANKS)]
+    for state in states:
+        assert_same(state["stacked"], state["alone"])
+    assert_same(states[0], states[1])  # every rank the same
+    stacked, alone = checkpoint(out / "group" / "seed1"), checkpoint(out / "alone")
+    assert_same(stacked, alone)
+    assert stacked["env"]["designs"].shape[0] == toy_config().num_worlds  # all of the seed's worlds, both ranks'
+    assert history(out / "group" / "seed1") == history(out / "alone") and len(history(out / "alone")) == 5
 
 
 def _signal_rank(dist: Distributed, out: Path) -> None:
@@ -340,7 +373,7 @@ def test_a_signal_on_one_rank_stops_every_rank_after_the_same_iteration(ranks_ou
 SCENARIOS = {
     "gradient-mdh": (_gradient_rank, ("mdh",)), "gradient-mlp": (_gradient_rank, ("mlp",)),
     "normaliser": (_normaliser_rank, ()), "training": (_training_rank, ()), "resume": (_resume_rank, ()),
-    "signal": (_signal_rank, ()),
+    "signal": (_signal_rank, ()), "seeds": (_seeds_rank, ()),
 }
 """Scenario folder name -> (function run on every rank as fn(dist, *args, folder), args)."""
 

@@ -139,7 +139,7 @@ def test_reset_noise_drawn_ahead_steps_exactly_like_the_env_drawing_it(env):
     """A rollout draws each step's reset noise before its first step; the steps must not change."""
     runs = []
     for ahead in (False, True):
-        env.generator.manual_seed(7)
+        env.generators[0].manual_seed(7)
         env.reset()
         actions = torch.linspace(-1, 1, N * 6).reshape(N, 6)
         noise = [env.reset_noise() for _ in range(3)] if ahead else [None] * 3
@@ -147,7 +147,7 @@ def test_reset_noise_drawn_ahead_steps_exactly_like_the_env_drawing_it(env):
         for t in range(3):
             fall(env, t)  # world t falls at step t: every step resets a world
             outs.append(env.step(actions, noise[t])[0])
-        runs.append((torch.stack(outs), env.qpos.clone(), env.generator.get_state()))
+        runs.append((torch.stack(outs), env.qpos.clone(), env.generators[0].get_state()))
     (obs_a, qpos_a, rng_a), (obs_b, qpos_b, rng_b) = runs
     assert torch.equal(obs_a, obs_b) and torch.equal(qpos_a, qpos_b) and torch.equal(rng_a, rng_b)
 

@@ -8,7 +8,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 MODULES = {".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): path
            for path in sorted([*ROOT.glob("mocha_torch/**/*.py"), *ROOT.glob("envs/**/*.py")])}
-LAYERS = [("envs",), ("sim",), ("checks", "columns", "extras", "files", "metrics", "plots", "run_dir", "system"),
+LAYERS = [("envs",), ("sim",), ("checks", "columns", "extras", "files", "metrics", "plots", "run_dir", "streams",
+                                  "system"),
           ("networks",), ("policy",), ("algorithm",), ("env",), ("evaluation",), ("search",), ("runner",),
           ("render",), ("explorer", "export", "gym"), ("cli", "__main__", "mocha_torch")]
 """Lowest first, by package (`mocha_torch.runner.*`: runner; `envs.*`: envs; the package itself:

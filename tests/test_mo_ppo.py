@@ -50,7 +50,7 @@ def networks(arch: str, normalizer=None) -> tuple[ContextPolicy, object]:
 def make_algo(arch: str, cfg: PPOConfig | None = None, init_seed: int = 0, seed: int = 0, **speed) -> MOPPO:
     """MOPPO over tiny networks, reproducibly initialised; ``speed``: its speed switches."""
     torch.manual_seed(init_seed)
-    return MOPPO(*networks(arch), cfg or ppo_cfg(), M, K, C, "cpu", seed=seed, **speed)
+    return MOPPO(*networks(arch), cfg or ppo_cfg(), M, K, C, "cpu", seeds=(seed,), **speed)
 
 
 def make_contexts() -> torch.Tensor:
@@ -103,9 +103,10 @@ def test_ppo_loss_matches_hand_computation() -> None:
     returns = torch.tensor([[1, 0], [1, 3], [0, 0], [0, 0], [1, 1], [math.inf, 0]], dtype=torch.float64)
     entropy = torch.tensor([1.0, 2.0, 3.0, 4.0, 5.0, math.nan], dtype=torch.float64, requires_grad=True)
 
-    out = ppo_loss(
-        log_prob, old, adv, values, returns, entropy, valid, clip=0.2, value_coef=0.5, entropy_coef=0.01
-    )
+    seed = lambda x: x[None]  # noqa: E731: one seed's samples, [1, ...]
+    out = ppo_loss(*map(seed, (log_prob, old, adv, values, returns, entropy, valid)), clip=0.2, value_coef=0.5,
+                   entropy_coef=0.01)
+    out = type(out)(*(term[0] for term in out))  # the seed's terms
 
     # min(r A, clip(r) A) = [1.1, 1.2, -0.8, 1.8, -1.3] -> mean 0.4
     torch.testing.assert_close(out.policy_loss, torch.tensor(-0.4, dtype=torch.float64))
@@ -179,7 +180,7 @@ def test_stratified_minibatches_hold_every_context_and_the_same_whole_trajectori
     L = 3  # T = 6: two unrolls of 3 steps, so 2 x C = 4 trajectories per context
     cfg = ppo_cfg(minibatch_mode="stratified", minibatches=2)
     torch.manual_seed(0)
-    algo = MOPPO(*networks(arch), cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
+    algo = MOPPO(*networks(arch), cfg, M, K, C, "cpu", trajectory_length=L)
     contexts = make_contexts()
     seen_contexts, seen_obs = update_seen(algo, contexts)
     assert len(seen_obs) == cfg.epochs * cfg.minibatches
@@ -293,7 +294,7 @@ def test_advantages_are_brax_gae_recomputed_in_every_minibatch(arch: str, monkey
     torch.manual_seed(0)
     normalizer = RunningMeanStd(OBS)
     policy, critic = networks(arch, normalizer)
-    algo = MOPPO(policy, critic, cfg, M, K, C, "cpu", seed=0, trajectory_length=L)
+    algo = MOPPO(policy, critic, cfg, M, K, C, "cpu", trajectory_length=L)
     contexts = make_contexts()
     storage = rollout(algo, contexts, seed=1)
     g = torch.Generator().manual_seed(5)
@@ -318,7 +319,7 @@ def test_advantages_are_brax_gae_recomputed_in_every_minibatch(arch: str, monkey
                 references.append(authors_minibatch_targets(
                     mb, net.values(params, normalizer.normalize(mb.obs)),
                     net.values(params, normalizer.normalize(mb.next_obs)), L, cfg.gamma, cfg.gae_lambda))
-        checks.append((terms["advantages"].detach(), terms["returns"].detach(), references))
+        checks.append((terms["advantages"].detach()[0], terms["returns"].detach()[0], references))  # the seed's
         return loss(**terms)
 
     monkeypatch.setattr(algo.layout, "select", recorded_select)
@@ -403,7 +404,7 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
     everything = torch.arange(G)
 
     def full_loss():
-        algo.generator.manual_seed(7)  # the same entropy sample both times
+        algo.generators[0].manual_seed(7)  # the same entropy sample both times
         with torch.no_grad():
             return algo.minibatch_loss(algo.layout.select(batch, everything), algo.entropy_noise(batch.u.shape))[0]
 
@@ -414,8 +415,8 @@ def test_update_decreases_loss_on_its_batch(arch: str) -> None:
     assert after.policy_loss < before.policy_loss
     assert after.value_loss < before.value_loss
     assert set(metrics) == {*METRICS, "explained_variance"}
-    assert metrics["explained_variance"].shape == (N_OBJ,)
-    assert all(metrics[name].shape == () for name in METRICS)
+    assert metrics["explained_variance"].shape == (1, N_OBJ)  # one row per seed
+    assert all(metrics[name].shape == (1,) for name in METRICS)
     assert all(torch.isfinite(v).all() for v in metrics.values())
 
 
@@ -470,13 +471,13 @@ def test_state_dict_round_trip_continues_identically(arch: str) -> None:
     first = make_algo(arch, seed=0)
     first.update(rollout(first, contexts, seed=1), contexts)
     first.optimizer.param_groups[0]["lr"] = 1e-3  # a schedule's change must survive too
-    state = copy.deepcopy(first.state_dict())
+    state = copy.deepcopy(first.state_dicts()[0])
     for group in state["optimizer"]["param_groups"]:
         group["capturable"] = group["fused"] = True  # as a --speed.update-cuda-graph / fused-Adam run saves it:
         # this run's settings must win
 
     second = make_algo(arch, init_seed=5, seed=123)  # other weights, other generator
-    second.load_state_dict(state)
+    second.load_state_dicts([state])
     assert second.optimizer.param_groups[0]["lr"] == 1e-3
     assert not any(group["capturable"] or group["fused"] for group in second.optimizer.param_groups)
     runs = []
@@ -513,9 +514,9 @@ def test_sample_and_value_shapes(arch: str) -> None:
     with pytest.raises(ValueError, match="obs"):
         algo.rollout_values(obs)
     # noise drawn ahead (a rollout draws every step's first) acts exactly like sample's own draw
-    state = algo.generator.get_state()
+    state = algo.generators[0].get_state()
     drawn = algo.act(obs)
-    algo.generator.set_state(state)
+    algo.generators[0].set_state(state)
     ahead = algo.act(obs, algo.action_noise())
     assert all(torch.equal(a, b) for a, b in zip(drawn, ahead))
     with pytest.raises(ValueError, match="minibatches"):

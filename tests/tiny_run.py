@@ -1,5 +1,6 @@
-"""The tests' smallest real training run, shared by the reliability and fuzzing tests, and the
-files they make from it: a one-entry Design Pareto front, a hash of every file of a run."""
+"""The tests' smallest real training run, shared by the reliability and fuzzing tests, the files
+they make from it (a one-entry Design Pareto front, a hash of every file of a run), and what tests
+compare of two runs (their histories, checkpoints, states)."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from mocha_torch.runner import Trainer
+from mocha_torch.runner.checkpoint import load_checkpoint
 from mocha_torch.runner.options import build_config
 from mocha_torch.runner.options import to_options
 from toy_env import SMALL_RECIPE
@@ -53,3 +56,35 @@ def snapshot(folder: Path) -> dict[str, str]:
     """SHA-256 of every file below `folder`, by its relative path."""
     return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
             for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+TIMINGS = ("charts/env_steps_per_s", "charts/collect_s", "charts/learn_s", "charts/wall_s")
+MEMORY = "health/host_rss_gib"  # the process's (shared by stacked seeds)
+
+
+def history(run_dir: Path) -> list[dict]:
+    rows = [json.loads(line) for line in (run_dir / "history.jsonl").read_text().splitlines()]
+    return [{k: v for k, v in row.items() if k not in TIMINGS and k != MEMORY} for row in rows]
+
+
+def assert_same(a, b, where: str = "") -> None:
+    """Nested dicts, lists and tensors equal, bit for bit."""
+    if isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            assert_same(a[key], b[key], f"{where}.{key}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{where}.{i}")
+    elif isinstance(a, torch.Tensor):
+        assert a.dtype == b.dtype and a.shape == b.shape and torch.equal(a, b), where
+    else:
+        assert a == b, where
+
+
+def checkpoint(run_dir: Path) -> dict:
+    """A run's checkpoint but its wall-clock."""
+    state = load_checkpoint(run_dir / "checkpoint.pt")
+    state["logger"].pop("wall_s")
+    return state

@@ -9,6 +9,8 @@ Same interface as `mocha_torch.env.MochaEnv`.
 
 import torch
 
+from mocha_torch.streams import seed_draws
+
 SMALL_RECIPE = {"unrolls": 1, "warmup_epochs": 0, "mocha_eval_every": 0, "ppo.minibatch_mode": "contexts",
                 "ppo.clip": 0.1, "ppo.value_coef": 0.5}
 """The recipe of the tests' tiny runs: one unroll per update, minibatches of whole contexts, no
@@ -20,9 +22,11 @@ class ToyEnv:
     n_obj, design_dim, action_dim, obs_dim = 2, 2, 1, 2
     episode_length = 20
 
-    def __init__(self, num_worlds: int, device="cpu", seed: int = 0):
+    def __init__(self, num_worlds: int, device="cpu", seed=0):
+        """`seed`: one, or one per block of worlds (stacked seeds), as `MochaEnv` takes it."""
         self.num_worlds, self.device = num_worlds, torch.device(device)
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
+        self.generators = [torch.Generator(device=self.device).manual_seed(s)
+                           for s in ([seed] if isinstance(seed, int) else seed)]
         self.designs = torch.full((num_worlds, 2), 1 / 3)
         self.x = torch.zeros(num_worlds)
         self.v = torch.zeros(num_worlds)
@@ -40,7 +44,7 @@ class ToyEnv:
         return (self.num_worlds,)
 
     def reset_noise(self, out=None):
-        return torch.randn(self.reset_noise_shape, generator=self.generator, out=out)
+        return seed_draws(torch.randn, self.generators, self.reset_noise_shape, self.device, out)
 
     def _reset(self, mask, noise=None):
         noise = 0.1 * (self.reset_noise() if noise is None else noise)
@@ -71,12 +75,14 @@ class ToyEnv:
 
     def state_dict(self):
         return {"designs": self.designs.clone(), "x": self.x.clone(), "v": self.v.clone(),
-                "episode_step": self.episode_step.clone(), "generator": self.generator.get_state()}
+                "episode_step": self.episode_step.clone(),
+                "generators": [g.get_state() for g in self.generators]}
 
     def load_state_dict(self, state):
         self.designs, self.x, self.v = state["designs"].clone(), state["x"].clone(), state["v"].clone()
         self.episode_step = state["episode_step"].clone()
-        self.generator.set_state(state["generator"])
+        for generator, saved in zip(self.generators, state["generators"], strict=True):
+            generator.set_state(saved)
         return self.observe()
 
 

@@ -3,7 +3,7 @@ context, then applied to each step's observations of the context's ``C`` worlds.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import torch
 from torch import Tensor
@@ -11,27 +11,34 @@ from torch import Tensor
 from mocha_torch.algorithm.batch import from_contexts, to_contexts
 from mocha_torch.networks import Critic
 from mocha_torch.policy import ContextPolicy
+from mocha_torch.streams import seed_draws
 
 
 class RolloutActing:
-    """Acting and values for ``G`` contexts of ``C`` worlds each (``N = G * C``).
+    """Acting and values for ``G`` contexts of ``C`` worlds each (``N = G * C``) of each of ``S =
+    len(seeds)`` seeds: ``S*G`` contexts and ``S*N`` worlds, seed-major (a policy and critic of
+    stacked seeds, ``networks/stacked.py``; one seed's networks where ``S`` is 1).
 
     ``policy`` acts on raw observations (it normalises them); the critic takes them normalised, as
-    ``act`` returns them and the rollout stores them. Owns a ``torch.Generator`` on ``device`` for
-    the action noise.
+    ``act`` returns them and the rollout stores them. Owns a ``torch.Generator`` on ``device`` per
+    seed (``generators``), seeded with it, for the action noise of that seed's worlds.
     """
 
     def __init__(self, policy: ContextPolicy, critic: Critic, G: int, C: int, device: torch.device | str,
-                 seed: int = 0) -> None:
+                 seeds: Sequence[int] = (0,)) -> None:
+        self.S = len(seeds)
+        if (policy.seeds or 1) != self.S or (critic.seeds or 1) != self.S:
+            raise ValueError(f"{self.S} seeds need networks of {self.S} stacked seeds, got a policy of "
+                             f"{policy.seeds or 1} and a critic of {critic.seeds or 1} (networks.stacked.stack_networks)")
         self.policy, self.critic, self.G, self.C, self.N = policy, critic, G, C, G * C
         self.n_obj = critic.n_obj
         self.device = torch.device(device)
-        self.generator = torch.Generator(device=self.device).manual_seed(seed)
-        self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all G
+        self.generators = [torch.Generator(device=self.device).manual_seed(seed) for seed in seeds]
+        self._rollout_params: tuple[Any, Any] | None = None  # (actor P, critic Q) for all S*G
 
     @torch.no_grad()
     def begin_rollout(self, contexts: Tensor) -> None:
-        """Generate the policy's and critic's parameters for ``contexts [G, ctx_dim]``, once per rollout."""
+        """Generate the policy's and critic's parameters for ``contexts [S*G, ctx_dim]``, once per rollout."""
         self._check_contexts(contexts)
         self._rollout_params = (self.policy.generate(contexts, acting=True), self.critic.acting_params(contexts))
 
@@ -41,54 +48,60 @@ class RolloutActing:
 
     @property
     def action_noise_shape(self) -> tuple[int, int, int]:
-        return self.G, self.C, self.policy.actor.action_dim
+        return self.S * self.G, self.C, self.policy.actor.action_dim
 
     def action_noise(self, out: Tensor | None = None) -> Tensor:
-        """The standard normal draw ``[G, C, A]`` that one ``sample`` uses, from this algorithm's
-        generator (a rollout may draw its steps' noise ahead: ``act(obs, noise=)``)."""
-        return torch.randn(self.action_noise_shape, device=self.device, generator=self.generator, out=out)
+        """The standard normal draw ``[S*G, C, A]`` that one step's samples use, each seed's block
+        ``[G, C, A]`` from its own generator (a rollout may draw its steps' noise ahead: ``act(obs, noise=)``)."""
+        return seed_draws(torch.randn, self.generators, self.action_noise_shape, self.device, out)
 
     @torch.no_grad()
     def act(self, obs: Tensor, noise: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """The policy's sample for raw ``obs [N, obs_dim]``: ``(normalised obs [N, obs_dim], tanh(u) [N, A],
-        u [N, A], log_prob [N])``. ``noise``: this step's ``action_noise()`` drawn ahead."""
-        out = self.policy.act(self._cached()[0], self._group(obs), self.generator, noise)  # [G, C, ...] each
+        """The policy's sample for raw ``obs [S*N, obs_dim]``: ``(normalised obs [S*N, obs_dim], tanh(u)
+        [S*N, A], u [S*N, A], log_prob [S*N])``. ``noise``: this step's ``action_noise()`` drawn ahead
+        (else drawn now)."""
+        noise = self.action_noise() if noise is None else noise
+        out = self.policy.act(self._cached()[0], self._group(obs), noise)  # [S*G, C, ...] each
         return tuple(x.flatten(0, 1) for x in out)
 
     @torch.no_grad()
     def value(self, obs: Tensor) -> Tensor:
-        """Vector values ``[N, n_obj]`` for normalised ``obs [N, obs_dim]`` (e.g. bootstrap or final obs)."""
+        """Vector values ``[S*N, n_obj]`` for normalised ``obs [S*N, obs_dim]`` (e.g. bootstrap or final obs)."""
         return self.critic.values(self._cached()[1], self._group(obs)).flatten(0, 1)
 
     @torch.no_grad()
     def rollout_values(self, obs: Tensor) -> Tensor:
-        """Vector values ``[T, N, n_obj]`` of a whole rollout's normalised observations ``[T, N, obs_dim]``.
+        """Vector values ``[T, S*N, n_obj]`` of a whole rollout's normalised observations ``[T, S*N, obs_dim]``.
 
         One pass per context over its ``T*C`` samples: the generated critic weights are read
         once, where a ``value`` call per step reads them ``T`` times (acting is bound by that
         traffic, docs/performance.md).
         """
-        if obs.dim() != 3 or obs.shape[1] != self.N:
-            raise ValueError(f"obs: expected shape [T, N = M*K*C = {self.N}, obs_dim], got {tuple(obs.shape)}")
-        grouped = to_contexts(obs, self.G)  # [G, T*C, obs_dim]
+        if obs.dim() != 3 or obs.shape[1] != self.S * self.N:
+            raise ValueError(f"obs: expected shape [T, {self._worlds}, obs_dim], got {tuple(obs.shape)}")
+        grouped = to_contexts(obs, self.S * self.G)  # [S*G, T*C, obs_dim]
         return from_contexts(self.critic.values(self._cached()[1], grouped), obs.shape[0])
 
+    @property
+    def _worlds(self) -> str:
+        return f"N = M*K*C = {self.N}" if self.S == 1 else f"S*N = {self.S}*{self.N} = {self.S * self.N}"
+
     def _check_contexts(self, contexts: Tensor) -> None:
-        if contexts.dim() != 2 or contexts.shape[0] != self.G:
-            raise ValueError(
-                f"contexts: expected shape [G = M*K = {self.G}, ctx_dim], got {tuple(contexts.shape)}"
-            )
+        if contexts.dim() != 2 or contexts.shape[0] != self.S * self.G:
+            expected = f"G = M*K = {self.G}" if self.S == 1 else f"S*G = {self.S}*{self.G} = {self.S * self.G}"
+            raise ValueError(f"contexts: expected shape [{expected}, ctx_dim], got {tuple(contexts.shape)}")
 
     def _cached(self) -> tuple[Any, Any]:
         if self._rollout_params is None:
             raise RuntimeError(
                 "no rollout parameters: call begin_rollout(contexts) first (again after update "
-                "or load_state_dict, which change the weights)"
+                "or load_state_dicts, which change the weights)"
             )
         return self._rollout_params
 
     def _group(self, obs: Tensor) -> Tensor:
-        """``obs [N, obs_dim] -> [G, C, obs_dim]``."""
-        if obs.dim() != 2 or obs.shape[0] != self.N:
-            raise ValueError(f"obs: expected shape [N = M*K*C = {self.N}, obs_dim], got {tuple(obs.shape)}")
-        return obs.unflatten(0, (self.G, self.C))
+        """``obs [S*N, obs_dim] -> [S*G, C, obs_dim]``."""
+        if obs.dim() != 2 or obs.shape[0] != self.S * self.N:
+            raise ValueError(f"obs: expected shape [{self._worlds}, obs_dim], got {tuple(obs.shape)}")
+        return obs.unflatten(0, (self.S * self.G, self.C))
+

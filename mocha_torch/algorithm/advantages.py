@@ -10,20 +10,23 @@ from mocha_torch.algorithm.config import PPOConfig
 from mocha_torch.algorithm.gae import vector_gae
 from mocha_torch.algorithm.normalization import normalize_groups, scalarize
 from mocha_torch.algorithm.storage import RolloutStorage
+from mocha_torch.networks.stacked import by_seed
 
 
 class Advantages:
-    """The advantages of a batch of ``M * K`` contexts: vector GAE (``cfg.advantage``) over
-    trajectories of ``steps`` steps, normalised per objective within each design group
-    (``cfg.advantage_norm``), scalarised with each context's ``w``.
+    """The advantages of a batch of the ``M * K`` contexts of each of ``S`` seeds (``S*M*K``,
+    seed-major): vector GAE (``cfg.advantage``) over trajectories of ``steps`` steps, normalised per
+    objective within each design group of a seed (``cfg.advantage_norm``), scalarised with each
+    context's ``w``.
 
     ``steps``: the trajectory length (an unroll); if None, each world's whole rollout, set by the
     first ``prepare``.
     """
 
-    def __init__(self, cfg: PPOConfig, M: int, K: int, device: torch.device, steps: int | None = None) -> None:
-        self.cfg, self.M, self.steps = cfg, M, steps
-        self.groups = torch.arange(M * K, device=device) // K  # each context's design
+    def __init__(self, cfg: PPOConfig, M: int, K: int, device: torch.device, steps: int | None = None,
+                 seeds: int = 1) -> None:
+        self.cfg, self.M, self.S, self.steps = cfg, M, seeds, steps
+        self.groups = torch.arange(seeds * M * K, device=device) % (M * K) // K  # each context's design in its seed
 
     @torch.no_grad()
     def prepare(self, storage: RolloutStorage, contexts: Tensor) -> PPOBatch:
@@ -57,5 +60,6 @@ class Advantages:
         adv, returns = adv.flatten(1, 2), returns.flatten(1, 2)
         per_design = cfg.advantage_norm == "per_design"
         groups = batch.groups if per_design else torch.zeros_like(batch.groups)
-        adv = normalize_groups(adv, groups, self.M if per_design else 1, batch.valid)
+        adv = normalize_groups(*(by_seed(x, self.S) for x in (adv, groups)), self.M if per_design else 1,
+                               by_seed(batch.valid, self.S)).flatten(0, 1)  # within each seed
         return scalarize(adv, batch.contexts[:, : values.shape[-1]]), returns

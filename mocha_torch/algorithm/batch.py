@@ -7,7 +7,7 @@ trajectory ``j`` (world ``j // (T / L)``, unroll ``j % (T / L)``), MOCHA's order
 
 from __future__ import annotations
 
-from typing import Literal, NamedTuple, get_args
+from typing import Literal, NamedTuple, Sequence, get_args
 
 import torch
 from torch import Tensor
@@ -62,23 +62,38 @@ PER_CONTEXT = ("contexts", "groups")
 
 
 def select(batch: PPOBatch, idx: Tensor, dim: int, out: PPOBatch | None = None) -> PPOBatch:
-    """Contexts ``idx`` (``dim=0``), or samples ``idx`` of every context (``dim=1``), gathered on
-    the device (into ``out``'s tensors if given)."""
+    """Contexts ``idx`` (``dim=0``), or samples ``idx [S, n]`` of every context (``dim=1``: seed
+    ``s``'s row for each of its contexts, the batch's ``S*G`` contexts seed-major), gathered on the
+    device (into ``out``'s tensors if given)."""
     picked = []
     for name, x in zip(PPOBatch._fields, batch):
         whole = x is None or (dim == 1 and name in PER_CONTEXT)  # every context, as it is
         if out is None:
-            picked.append(x if whole else x.index_select(dim, idx))
+            picked.append(x if whole else _gather(x, idx, dim))
         elif x is not None:
             dst = getattr(out, name)
-            dst.copy_(x) if whole else torch.index_select(x, dim, idx, out=dst)
+            dst.copy_(x) if whole else _gather(x, idx, dim, dst)
     return out if out is not None else PPOBatch(*picked)
 
 
-class MinibatchLayout:
-    """Which samples each minibatch holds, drawn afresh every pass from ``generator``."""
+def _gather(x: Tensor, idx: Tensor, dim: int, out: Tensor | None = None) -> Tensor:
+    if dim == 0:
+        return torch.index_select(x, 0, idx, out=out)
+    S, n = idx.shape
+    per_seed = x.unflatten(0, (S, -1))  # [S, G, samples, ...]
+    index = idx.view(S, 1, n, *[1] * (x.dim() - 2))
+    if out is None:
+        return torch.take_along_dim(per_seed, index, dim=2).flatten(0, 1)
+    torch.take_along_dim(per_seed, index, dim=2, out=out.unflatten(0, (S, -1)))
+    return out
 
-    def __init__(self, mode: str, minibatches: int, G: int, generator: torch.Generator) -> None:
+
+class MinibatchLayout:
+    """Which samples each minibatch holds, drawn afresh every pass: each seed's from its own
+    generator, as that seed alone draws them (``generators``, one per seed; the batch's ``S*G``
+    contexts seed-major, ``G`` per seed)."""
+
+    def __init__(self, mode: str, minibatches: int, G: int, generators: Sequence[torch.Generator]) -> None:
         if mode not in MINIBATCH_MODES:
             raise ValueError(f"unknown minibatch_mode {mode!r}; valid: {', '.join(MINIBATCH_MODES)}")
         if mode == "contexts" and G % minibatches != 0:
@@ -87,7 +102,7 @@ class MinibatchLayout:
                 "each minibatch must hold the same number of whole contexts"
             )
         self.mode, self.minibatches, self.G = mode, minibatches, G
-        self.generator = generator
+        self.generators = generators
 
     @property
     def dim(self) -> int:
@@ -98,19 +113,25 @@ class MinibatchLayout:
         """A fresh shuffle into ``minibatches`` rows, for ``samples`` (``C * T``) per context in
         trajectories of ``L`` steps.
 
-        Contexts mode: the ``G`` contexts, ``[minibatches, G // minibatches]``. Stratified mode:
-        whole trajectories of every context, ``[minibatches, S]``: one shuffle of the ``C * T / L``
-        trajectories, the same for every context.
+        Contexts mode: each seed's ``G`` contexts shuffled, ``[minibatches, S * G // minibatches]``
+        (each row seed-major: every seed's share of it). Stratified mode: whole trajectories of every
+        context, ``[minibatches, S, samples // minibatches]``: per seed one shuffle of the
+        ``C * T / L`` trajectories, the same for each of its contexts.
         """
-        mb, device = self.minibatches, self.generator.device
+        mb = self.minibatches
         if self.mode == "contexts":
-            return torch.randperm(self.G, generator=self.generator, device=device).view(mb, -1)
+            return torch.cat([torch.randperm(self.G, generator=g, device=g.device).view(mb, -1) + s * self.G
+                              for s, g in enumerate(self.generators)], dim=1)
         n = samples // L  # trajectories per context
         if n % mb:
             raise ValueError(f"minibatches={mb} does not divide the {n} trajectories of each context "
                              f"(stratified minibatches: rollouts per update x C)")
-        traj = torch.randperm(n, generator=self.generator, device=device).view(mb, -1, 1)  # [mb, n / mb, 1]
-        return (traj * L + torch.arange(L, device=device)).flatten(1)
+
+        def trajectories(g: torch.Generator) -> Tensor:  # [mb, samples / mb]
+            traj = torch.randperm(n, generator=g, device=g.device).view(mb, -1, 1)  # [mb, n / mb, 1]
+            return (traj * L + torch.arange(L, device=g.device)).flatten(1)
+
+        return torch.stack([trajectories(g) for g in self.generators], dim=1)
 
     def select(self, batch: PPOBatch, idx: Tensor, out: PPOBatch | None = None) -> PPOBatch:
         """Minibatch row ``idx`` of ``indices``, gathered from ``batch``."""
@@ -120,4 +141,4 @@ class MinibatchLayout:
         """The shape of the minibatch ``idx``'s ``u``."""
         if self.mode == "contexts":
             return (len(idx), *batch.u.shape[1:])
-        return (batch.u.shape[0], len(idx), batch.u.shape[2])
+        return (batch.u.shape[0], idx.shape[-1], batch.u.shape[2])

@@ -9,7 +9,7 @@ from torch import Tensor
 
 
 class PPOLoss(NamedTuple):
-    """The loss and its terms, each a scalar tensor (only ``loss`` carries gradients)."""
+    """The loss and its terms, each ``[S]``: one per seed (only ``loss`` carries gradients)."""
 
     loss: Tensor
     """``policy_loss + value_coef * value_loss - entropy_coef * entropy``."""
@@ -30,8 +30,9 @@ METRICS = (*PPOLoss._fields, "grad_norm")
 
 
 def masked_mean(x: Tensor, valid: Tensor) -> Tensor:
-    """Mean of ``x`` over the entries where ``valid`` (same shape, bool); 0 if there are none."""
-    return torch.where(valid, x, 0.0).sum() / valid.sum().clamp_min(1)
+    """Per seed, the mean of ``x [S, ...]`` over the entries where ``valid`` (same shape, bool): ``[S]``;
+    0 where there are none."""
+    return torch.where(valid, x, 0.0).flatten(1).sum(1) / valid.flatten(1).sum(1).clamp_min(1)
 
 
 def ppo_loss(
@@ -46,10 +47,11 @@ def ppo_loss(
     value_coef: float,
     entropy_coef: float,
 ) -> PPOLoss:
-    """Clipped PPO surrogate on scalar advantages plus the vector value loss, masked by ``valid``.
+    """Clipped PPO surrogate on scalar advantages plus the vector value loss, masked by ``valid``:
+    each seed's loss over its own samples.
 
-    ``log_prob, old_log_prob, advantages, entropy, valid: [...]``; ``values, returns:
-    [..., n_obj]``. Invalid samples affect neither the loss nor its gradients, even where
+    ``log_prob, old_log_prob, advantages, entropy, valid: [S, ...]``; ``values, returns:
+    [S, ..., n_obj]``. Invalid samples affect neither the loss nor its gradients, even where
     they hold NaN or inf.
     """
     log_ratio = torch.where(valid, log_prob - old_log_prob, 0.0)
@@ -67,17 +69,17 @@ def ppo_loss(
 
 
 def explained_variance(values: Tensor, returns: Tensor, valid: Tensor) -> Tensor:
-    """``1 - Var(returns - values) / Var(returns)`` per objective over valid entries: ``[n_obj]``.
+    """Per seed, ``1 - Var(returns - values) / Var(returns)`` per objective over valid entries: ``[S, n_obj]``.
 
-    ``values, returns: [..., n_obj]``, ``valid: [...]``; NaN where the returns do not vary.
+    ``values, returns: [S, ..., n_obj]``, ``valid: [S, ...]``; NaN where the returns do not vary.
     """
-    keep = valid.unsqueeze(-1).flatten(0, -2)  # [B, 1]
-    count = keep.sum().clamp_min(1)
+    keep = valid.unsqueeze(-1).flatten(1, -2)  # [S, B, 1]
+    count = keep.sum(1).clamp_min(1)  # [S, 1]
 
-    def variance(x: Tensor) -> Tensor:  # [..., n_obj] -> [n_obj]
-        x = x.flatten(0, -2)
-        mean = torch.where(keep, x, 0.0).sum(0) / count
-        return torch.where(keep, x - mean, 0.0).square().sum(0) / count
+    def variance(x: Tensor) -> Tensor:  # [S, ..., n_obj] -> [S, n_obj]
+        x = x.flatten(1, -2)
+        mean = torch.where(keep, x, 0.0).sum(1, keepdim=True) / count.unsqueeze(1)
+        return torch.where(keep, x - mean, 0.0).square().sum(1) / count
 
     var_returns = variance(returns)
     return torch.where(var_returns > 0, 1 - variance(returns - values) / var_returns, torch.nan)

@@ -1,5 +1,5 @@
-"""`mocha-torch train`: a new run, several seeds side by side, or a resumed one; its config options
-parsed by tyro (`runner/options.py`)."""
+"""`mocha-torch train`: a new run, several seeds trained as one batch, or a resumed one; its config
+options parsed by tyro (`runner/options.py`)."""
 
 from __future__ import annotations
 
@@ -34,8 +34,8 @@ def add_train_parsers(sub) -> None:
                                                           "every seed run of a --seeds RUN_DIR (--steps may raise "
                                                           "the budget)")
     train.add_argument("--seeds", type=int, nargs="+", metavar="N",
-                       help="train one run per seed side by side in this process, into RUN_DIR/seedN "
-                            "(default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
+                       help="train these seeds as one batch, each into RUN_DIR/seedN as --seed N alone "
+                            "would (default RUN_DIR runs/ROBOT-ARCH-seedsN1-N2-...)")
 
 
 def parse_train_options(default, options: list[str], prog: str):
@@ -88,13 +88,10 @@ def cmd_train(args: argparse.Namespace, options: list[str]) -> None:
 def _train(args: argparse.Namespace, options: list[str], dist) -> None:
     from envs.loader import run_label
     from mocha_torch.run_dir import RunDir
-    from mocha_torch.runner.seeds import check_seeds, resume_seeds, start_seeds, train_seeds
+    from mocha_torch.runner.seeds import check_seeds
     from mocha_torch.runner.trainer import Trainer
 
     if args.seeds is not None:
-        if dist.enabled:
-            raise SystemExit("error: --seeds trains its runs in one process; under torchrun train one seed per "
-                             "command (--seed N), or leave out torchrun")
         if any(o == "--seed" or o.startswith("--seed=") for o in options):
             raise SystemExit("error: give either --seed N (one run) or --seeds N1 N2 ... (several runs), not both")
         try:
@@ -107,16 +104,14 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
             raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
                              f"cannot be given with it (start a new run with --run-dir instead)")
         resumed = RunDir(args.resume)
-        runs = [] if resumed.checkpoint.exists() else resumed.seed_runs()
-        several = bool(runs)
-        for run in runs or [resumed]:
+        for run in ([] if resumed.checkpoint.exists() else resumed.seed_runs()) or [resumed]:
             kept = _check_resumable(run, args, options)
             if dist.is_main:  # rank 0 alone writes the run directory
                 check_writable(run.path, "--resume")
-        trainers = resume_seeds(args.resume, kept) if several else [Trainer.resume(args.resume, kept, dist=dist)]
+        trainer = Trainer.resume(args.resume, kept, dist=dist)
         if dist.is_main:
-            for trainer in trainers:
-                print(f"resuming {trainer.dir.path} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
+            for run in trainer.runs:
+                print(f"resuming {run.dir.path} at iteration {trainer.iteration} ({trainer.env_steps:,} env steps)")
     else:
         cfg, given = train_config(args.robot, args.preset, args.config, options)
         from_preset = "device" not in given  # a GPU device that no file or option asked for came from the preset
@@ -130,12 +125,8 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
         if dist.is_main:
             check_writable(run_dir, "--run-dir")
             print(_preset_note(args.preset), flush=True)
-        several = args.seeds is not None
-        trainers = start_seeds(cfg, args.seeds, run_dir) if several else [Trainer(cfg, run_dir, dist=dist)]
-    if several:
-        train_seeds(trainers)
-    else:
-        trainers[0].run()
+        trainer = Trainer(cfg, run_dir, dist=dist, seeds=args.seeds)
+    trainer.run()
 
 
 def _preset_note(preset: str | None) -> str:

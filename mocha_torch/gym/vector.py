@@ -82,7 +82,7 @@ class MochaVectorEnv(VectorEnv):
             raise TypeError(f"seed must be one int (every world draws from one generator); got {seed!r}")
         super().reset(seed=seed)
         if seed is not None or not self._seeded:  # Gymnasium's rule: a seed restarts the randomness, a first
-            self._env.generator.manual_seed(int(self.np_random.integers(2**63)))  # reset without one draws it
+            self._env.generators[0].manual_seed(int(self.np_random.integers(2**63)))  # reset without one draws it
             self._seeded = True
         return self._out(self._env.reset()), {}
 

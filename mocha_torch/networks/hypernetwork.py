@@ -28,6 +28,7 @@ from mocha_torch.networks.functional import (
     unflatten_base,
 )
 from mocha_torch.networks.mlp import LayerInit, build_mlp
+from mocha_torch.networks.stacked import by_seed
 
 HeadInit = Literal["zero", "random"]
 HEAD_INITS = get_args(HeadInit)
@@ -87,6 +88,9 @@ class Hypernetwork(nn.Module):
     """Precision of the base network's hidden layers (``build_actor_critic``'s ``hidden_dtype``)."""
     context_norm = None
     """The MDH's context enters raw: no context statistics (the MDMLP keeps some, ``ContextMLP``)."""
+    seeds: int | None = None
+    """Stacked seeds (``networks/stacked.py``): ``S``, the leading axis of the encoder's and head's
+    weights, and contexts come ``[S*G, ctx_dim]``, seed-major; None: one seed's network."""
 
     def __init__(
         self,
@@ -114,11 +118,12 @@ class Hypernetwork(nn.Module):
     def make_params(self, context: Tensor) -> BaseParams:
         """Base-network parameters for every context ``[G, ctx_dim]`` (leading dim ``G``).
 
-        One head matmul produces all contexts' weights ``[G, n_base]``; the layers are
-        views into it.
+        One head matmul produces all contexts' weights ``[G, n_base]`` (stacked seeds: one batched
+        matmul per layer, each seed's contexts by its own encoder and head); the layers are views into it.
         """
         check_width("context", context, self.ctx_dim)
-        return unflatten_base(self.head(self.encoder(context)), self.base_shapes)
+        flat = self.head(self.encoder(by_seed(context, self.seeds)))  # [G, n_base] or [S, G, n_base]
+        return unflatten_base(flat.flatten(0, -2), self.base_shapes)
 
     def acting_params(self, context: Tensor) -> BaseParams:
         """``make_params`` for acting, without gradients: the hidden layers already in

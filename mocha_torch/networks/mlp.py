@@ -70,6 +70,9 @@ class ContextMLP(nn.Module):
     hidden_dtype: torch.dtype = torch.float32
     """Precision of the hidden layers (``build_actor_critic``'s ``hidden_dtype``); the output
     layer is float32."""
+    seeds: int | None = None
+    """Stacked seeds (``networks/stacked.py``): ``S``, the leading axis of every layer's weights, and
+    contexts come ``[S*G, ...]``, seed-major; None: one seed's network."""
 
     def __init__(self, obs_dim: int, out_dim: int, ctx_dim: int, widths: tuple[int, ...], init: LayerInit = "he",
                  context_norm: RunningMeanStd | None = None) -> None:
@@ -94,12 +97,14 @@ class ContextMLP(nn.Module):
         check_grouped("obs", obs, context.shape[0])
         # Every sample of context g sees the same [w, d]; expand is a view, cat copies once.
         ctx = context.unsqueeze(1).expand(-1, obs.shape[1], -1)
-        x = torch.cat([obs, ctx], dim=-1)
+        x = torch.cat([obs, ctx], dim=-1)  # [G, B, in]
+        if self.seeds is not None:  # stacked seeds: each seed's G*B samples through its own layers
+            x = x.view(self.seeds, -1, x.shape[-1])
         *hidden, output = self.net  # the modules themselves: slicing would build a Sequential per call
         with hidden_precision(x, self.hidden_dtype):
             for layer in hidden:
                 x = layer(x)
-        return output(x.float())
+        return output(x.float()).view(*obs.shape[:2], -1)
 
 
 class MLPActor(ContextMLP):

@@ -45,26 +45,46 @@ class RunningMeanStd(nn.Module):
 
     ``normalize`` returns ``(x - mean) / std`` with ``std = sqrt(var)`` kept in ``[1e-6, 1e6]``
     (Brax's ``running_statistics``), clipped to ``[-clip, clip]`` if ``clip`` is positive.
+
+    With ``seeds = S`` (stacked seeds, ``networks/stacked.py``) it holds the statistics of ``S``
+    seeds, ``mean, var [S, D]`` and ``count [S]``: ``normalize`` takes rows whose leading dimension
+    is ``S`` seed-major blocks, and ``seed(s)`` is one seed's statistics, to update.
     """
 
     mean: Tensor
     var: Tensor
     count: Tensor
+    seeds: int | None
 
-    def __init__(self, dim: int, clip: float = 0.0) -> None:
+    def __init__(self, dim: int, clip: float = 0.0, seeds: int | None = None) -> None:
         super().__init__()
-        self.clip = clip
-        self.register_buffer("mean", torch.zeros(dim, dtype=torch.float64))
-        self.register_buffer("var", torch.ones(dim, dtype=torch.float64))
-        self.register_buffer("count", torch.zeros((), dtype=torch.float64))
+        self.clip, self.seeds = clip, seeds
+        lead = () if seeds is None else (seeds,)
+        self.register_buffer("mean", torch.zeros(*lead, dim, dtype=torch.float64))
+        self.register_buffer("var", torch.ones(*lead, dim, dtype=torch.float64))
+        self.register_buffer("count", torch.zeros(lead, dtype=torch.float64))
+
+    def seed(self, s: int) -> RunningMeanStd:
+        """Seed ``s``'s statistics as one seed's ``RunningMeanStd``: its buffers are views of these,
+        so that what it updates, these hold (without stacked seeds: these statistics themselves)."""
+        if self.seeds is None:
+            if s != 0:
+                raise IndexError(f"statistics of one seed have no seed {s}")
+            return self
+        one = RunningMeanStd(self.mean.shape[-1], self.clip)
+        one.mean, one.var, one.count = self.mean[s], self.var[s], self.count[s]
+        return one
 
     @torch.no_grad()
     def update(self, x: Tensor, mask: Tensor | None = None) -> None:
         """Fold rows ``x [..., D]`` into the statistics; ``mask [...]`` (bool) keeps True rows.
 
         Raises ``ValueError`` (one host sync) if a kept row is not finite; the statistics are
-        then left unchanged. Masked-out rows may hold anything.
+        then left unchanged. Masked-out rows may hold anything. Stacked seeds update one seed's
+        statistics at a time: ``seed(s).update``.
         """
+        if self.seeds is not None:
+            raise TypeError("the statistics of stacked seeds update one seed at a time: use seed(s).update(x, mask)")
         D = self.mean.shape[0]
         if x.shape[-1] != D:
             raise ValueError(f"expected rows of {D} features, got shape {tuple(x.shape)}")
@@ -94,8 +114,14 @@ class RunningMeanStd(nn.Module):
         return self.mean.to(dtype), self.var.sqrt().clamp(STD_MIN, STD_MAX).reciprocal().to(dtype)
 
     def normalize(self, x: Tensor) -> Tensor:
-        """Normalise ``x [..., D]`` with the current statistics, in ``x``'s dtype."""
-        return apply_affine(x, *self.affine(x.dtype), self.clip)
+        """Normalise ``x [..., D]`` with the current statistics, in ``x``'s dtype; with stacked seeds
+        ``x [S*B, ..., D]``, each seed's block of ``B`` leading rows with its own statistics."""
+        mean, inv_std = self.affine(x.dtype)
+        if self.seeds is None:
+            return apply_affine(x, mean, inv_std, self.clip)
+        blocks = x.unflatten(0, (self.seeds, -1))  # [S, B, ..., D]
+        shape = (self.seeds, *[1] * (blocks.dim() - 2), mean.shape[-1])
+        return apply_affine(blocks, mean.view(shape), inv_std.view(shape), self.clip).flatten(0, 1)
 
 
 def apply_affine(x: Tensor, mean: Tensor, inv_std: Tensor, clip: float) -> Tensor:

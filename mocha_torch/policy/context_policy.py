@@ -39,7 +39,9 @@ class ContextPolicy:
     the MDMLP, those of its context (`actor.context_norm`, shared with its critic).
 
     Shapes are grouped by context: `obs [G, B, obs_dim]` for `G` contexts of `B` samples each.
-    `policy(tradeoff, design)` is the deterministic policy of one context (`Policy`).
+    `policy(tradeoff, design)` is the deterministic policy of one context (`Policy`). The policy of
+    stacked seeds (`networks/stacked.py`: a stacked actor and statistics) takes the `S*G` contexts
+    of its seeds, seed-major, wherever a lone policy takes `G`.
     """
 
     def __init__(self, actor: Actor, n_obj: int, normalizer: RunningMeanStd | None = None):
@@ -55,6 +57,11 @@ class ContextPolicy:
     @property
     def arch(self) -> str:
         return "mlp" if isinstance(self.actor, MLPActor) else "mdh"
+
+    @property
+    def seeds(self) -> int | None:
+        """The number of stacked seeds; None for one seed's policy."""
+        return self.actor.seeds
 
     @property
     def design_dim(self) -> int:
@@ -78,13 +85,12 @@ class ContextPolicy:
                 return self.actor.acting_params(contexts)
         return self.actor.make_params(contexts)
 
-    def act(self, params: Any, obs: Tensor, generator: torch.Generator | None = None,
-            noise: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def act(self, params: Any, obs: Tensor, noise: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """A sample for raw `obs [G, C, obs_dim]`: `(normalised obs, tanh(u), u, log_prob [G, C])`.
-        `noise`: the standard normal draw made ahead (else drawn from `generator`)."""
+        `noise`: its standard normal draw `[G, C, action_dim]`."""
         obs_n = self.normalize(obs)
         loc, scale = self.actor.dist_params(params, obs_n)
-        u = distributions.sample(loc, scale, generator, noise)
+        u = distributions.sample(loc, scale, noise=noise)
         return obs_n, torch.tanh(u), u, distributions.log_prob(loc, scale, u)
 
     def deterministic(self, params: Any, obs: Tensor) -> Tensor:
@@ -94,11 +100,16 @@ class ContextPolicy:
 
     @torch.no_grad()
     def update_statistics(self, obs: Tensor, contexts: Tensor, mask: Tensor, update: Update = update_alone) -> None:
-        """Fold a rollout's valid samples into the statistics: raw `obs [..., obs_dim]` and, where
-        the actor keeps context statistics, each sample's context `contexts [..., ctx_dim]`."""
-        update(self.normalizer, obs, mask)
-        if self.actor.context_norm is not None:
-            update(self.actor.context_norm, contexts, mask)
+        """Fold a rollout's valid samples (`mask [..., W]`) into the statistics: raw `obs [..., W,
+        obs_dim]` and, where the actor keeps context statistics, each sample's context `contexts
+        [..., W, ctx_dim]`. With stacked seeds the `W` rows are the seeds' blocks, seed-major, and
+        each seed's statistics take its own block's rows, as that seed alone would."""
+        world_dim = mask.dim() - 1
+        blocks = zip(*(x.chunk(self.seeds or 1, dim=world_dim) for x in (obs, contexts, mask)))
+        for s, (seed_obs, seed_contexts, seed_mask) in enumerate(blocks):
+            update(self.normalizer.seed(s), seed_obs, seed_mask)
+            if self.actor.context_norm is not None:
+                update(self.actor.context_norm.seed(s), seed_contexts, seed_mask)
 
     def __call__(self, tradeoff, design) -> Policy:
         """The policy of one trade-off (on the simplex) and one design (in [0, 1])."""

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Sequence
 
 import torch
 
@@ -20,12 +20,44 @@ class CheckpointError(ValueError):
     """A checkpoint that cannot be used, with what it is and what to do."""
 
 
-def save_checkpoint(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write `payload` to `path` via a temporary file and a rename, so a kill never leaves half a file."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"format": FORMAT, "format_version": FORMAT_VERSION, **payload}, tmp)
-    os.replace(tmp, path)
+def save_checkpoints(paths: Sequence[str | Path], payloads: Sequence[dict[str, Any]]) -> None:
+    """Write each payload to its path via a temporary file and a rename, so a kill never leaves half
+    a file: every temporary file first, then every rename. The checkpoints of seeds trained together
+    (one per seed's run directory) so stay at one iteration: a kill between two renames leaves the
+    rest complete beside their checkpoints, and `load_checkpoints` finishes them."""
+    temporary = [_temporary(Path(path)) for path in paths]
+    for tmp, payload in zip(temporary, payloads, strict=True):
+        torch.save({"format": FORMAT, "format_version": FORMAT_VERSION, **payload}, tmp)
+    for tmp, path in zip(temporary, paths):
+        os.replace(tmp, path)
+
+
+def load_checkpoints(paths: Sequence[Path]) -> list[dict[str, Any]]:
+    """The checkpoints of seeds trained together (`load_checkpoint` each), at one iteration. Where a
+    save was killed between its renames (`save_checkpoints`), the seeds left behind take their
+    complete temporary files, at the others' iteration; seeds at other iterations otherwise are refused."""
+    states = [load_checkpoint(path) for path in paths]
+    latest = max(state["iteration"] for state in states)
+    for i, path in enumerate(paths):
+        tmp = _temporary(path)
+        if states[i]["iteration"] < latest and tmp.is_file():
+            try:
+                pending = load_checkpoint(tmp)
+            except CheckpointError:
+                continue  # half written: this seed stays behind, refused below
+            if pending["iteration"] == latest:
+                os.replace(tmp, path)
+                states[i] = pending
+    iterations = {str(path): state["iteration"] for path, state in zip(paths, states)}
+    if len(set(iterations.values())) > 1:
+        raise CheckpointError(f"the seeds trained together are at different iterations ({iterations}): they "
+                              f"continue together only from one iteration; resume each seed's run directory on "
+                              f"its own (mocha-torch train ROBOT --resume RUN_DIR/seedN)")
+    return states
+
+
+def _temporary(path: Path) -> Path:
+    return path.with_name(path.name + ".tmp")
 
 
 def load_checkpoint(path: str | Path, robot: str | None = None, arch: str | None = None) -> dict[str, Any]:

@@ -41,8 +41,8 @@ class RolloutNoise:
 
 @dataclass
 class RolloutTally:
-    """Sums over one rollout's steps, on the device: rewards of valid steps, returns of the
-    episodes that ended (per objective and scalarised), ended episodes, diverged worlds."""
+    """Sums over one rollout's steps, on the device, per seed (`[S, ...]`): rewards of valid steps,
+    returns of the episodes that ended (per objective and scalarised), ended episodes, diverged worlds."""
 
     reward_sum: Tensor
     finished: Tensor
@@ -51,8 +51,8 @@ class RolloutTally:
     diverged: Tensor
 
     @classmethod
-    def zeros(cls, n_obj: int, device) -> RolloutTally:
-        return cls(*(torch.zeros(shape, device=device) for shape in ((n_obj,), (n_obj,), (), (), ())))
+    def zeros(cls, seeds: int, n_obj: int, device) -> RolloutTally:
+        return cls(*(torch.zeros(seeds, *shape, device=device) for shape in ((n_obj,), (n_obj,), (), (), ())))
 
     def zero_(self) -> None:
         for f in fields(self):
@@ -96,8 +96,9 @@ class GraphedRollout:
 
 
 class RolloutCollector:
-    """The rollouts of one run (one rank's worlds): the environment's current observations, the
-    storage, and every buffer a rollout reads or writes besides the env's own.
+    """The rollouts of one run (one rank's worlds; with stacked seeds, every seed's, `S*N` worlds
+    seed-major): the environment's current observations, the storage, and every buffer a rollout
+    reads or writes besides the env's own.
 
     The rule for all of them: allocated once, here, and written in place, never rebound, so that a
     captured rollout (`GraphedRollout`, `TrainConfig.speed.collect_cuda_graph`) replays the addresses it
@@ -113,7 +114,7 @@ class RolloutCollector:
         self.world_contexts = torch.zeros(N, ppo.policy.actor.ctx_dim, device=self.device)
         self.episode_return = torch.zeros(N, n_obj, device=self.device)
         self.noise = RolloutNoise.allocate(T, ppo, env)
-        self.tally = RolloutTally.zeros(n_obj, self.device)
+        self.tally = RolloutTally.zeros(ppo.S, n_obj, self.device)
         self.w_world = torch.zeros(N, n_obj, device=self.device)  # each world's trade-off
         self.graphed_rollout = GraphedRollout(self._rollout_steps) if cfg.speed.collect_cuda_graph else None
         # fullgraph: a graph break could hide a host sync. The step index t compiles twice
@@ -124,7 +125,7 @@ class RolloutCollector:
         self.obs: Tensor | None = None
 
     def start_epoch(self, contexts: Tensor) -> None:
-        """Give the worlds the designs of `contexts` ``[G, n_obj + D]`` and start new episodes."""
+        """Give the worlds the designs of `contexts` ``[S*G, n_obj + D]`` and start new episodes."""
         self.env.set_designs(world_contexts(contexts[:, self.env.n_obj:], self.cfg.trials))
         self.obs = self.env.reset()
         self.episode_return.zero_()
@@ -146,16 +147,18 @@ class RolloutCollector:
     @torch.no_grad()
     def finish(self) -> dict[str, torch.Tensor]:
         """The launched rollout's bootstrap values (if the update takes the rollout's values), the
-        policy's statistics updated and the episode statistics (tensors) over the worlds of every rank."""
+        policy's statistics updated and each seed's episode statistics (tensors `[S, ...]`) over its
+        worlds of every rank."""
         cfg, env, st = self.cfg, self.env, self.storage
         if self.rollout_values:
             self._next_values()
-        contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, N, ctx]: every sample's
+        contexts = self.world_contexts.expand(cfg.rollout_steps, -1, -1)  # [T, S*N, ctx]: every sample's
         self.ppo.policy.update_statistics(st.raw_obs, contexts, st.valid, self.dist.update_normalizer)  # every rank's
         env.check_overflow()
         reward_sum, finished, finished_scalar, count, diverged = self.dist.sum(*self.tally.values())
         nan = torch.tensor(float("nan"), device=self.device)
-        return {"episode_return": torch.where(count > 0, finished / count.clamp_min(1), nan),
+        per_objective = count[:, None]  # [S, 1]
+        return {"episode_return": torch.where(per_objective > 0, finished / per_objective.clamp_min(1), nan),
                 "scalar_return": torch.where(count > 0, finished_scalar / count, nan),
                 "reward_per_step": reward_sum / (cfg.rollout_steps * cfg.num_worlds),
                 "episodes": count.clone(), "diverged": diverged.clone()}  # clones: the tally is reused
@@ -193,16 +196,20 @@ class RolloutCollector:
 
     def _record_step(self, t: int, obs, obs_n, u, log_prob, rewards, terminated, truncated, info) -> None:
         """Step ``t`` into the storage, the normaliser's rows and the rollout's tallies."""
-        st, tally = self.storage, self.tally
+        st, tally, S = self.storage, self.tally, self.ppo.S
         valid = ~info["diverged"]
         st.add(t, obs=obs_n, raw_obs=obs, final_obs=info["final_obs"], u=u, log_prob=log_prob, rewards=rewards,
                terminated=terminated, truncated=truncated, valid=valid)
+
+        def per_seed(x: Tensor) -> Tensor:  # [S*N, ...] -> each seed's sum over its worlds, [S, ...]
+            return x.unflatten(0, (S, -1)).sum(1)
+
         valid_rewards = torch.where(valid[:, None], rewards, 0.0)
-        tally.reward_sum += valid_rewards.sum(0)
+        tally.reward_sum += per_seed(valid_rewards)
         self.episode_return += valid_rewards
         done = (terminated | truncated).float()
-        tally.finished += (self.episode_return * done[:, None]).sum(0)
-        tally.finished_scalar += ((self.episode_return * self.w_world).sum(-1) * done).sum()
-        tally.count += done.sum()
-        tally.diverged += info["diverged"].sum()
+        tally.finished += per_seed(self.episode_return * done[:, None])
+        tally.finished_scalar += per_seed((self.episode_return * self.w_world).sum(-1) * done)
+        tally.count += per_seed(done)
+        tally.diverged += per_seed(info["diverged"].float())
         self.episode_return *= 1.0 - done[:, None]

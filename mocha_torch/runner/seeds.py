@@ -1,29 +1,25 @@
-"""Several independent runs, one per seed, trained side by side in one process.
+"""The seeds of one training: what each seed has of its own beside the stacked networks and worlds.
 
-`mocha-torch train ROBOT --seeds 0 1 2 3 --run-dir RUN` writes `RUN/seed0` ... `RUN/seed3`, each a
-complete run directory (resume, search and explore each on its own). Each run is the run that
-`--seed N` alone would train: its own simulator, networks, optimiser, normaliser, random streams,
-logs and checkpoints; nothing is shared but the process, the iteration loop and the stop request.
-On a GPU each run queues its work on its own CUDA stream (and its simulator on its own Warp
-stream), and every rollout is launched before any is waited for, so the runs' kernels overlap on
-the card (docs/performance.md).
+`mocha-torch train ROBOT --seeds 0 1 2 3 --run-dir RUN` trains four seeds as one batch
+(`Trainer`, docs/training.md) and writes `RUN/seed0` ... `RUN/seed3`, each the run directory of a
+lone run: its config, history, TensorBoard logs and a checkpoint in the lone run's format (resume,
+search and explore each on its own). A lone run is the one seed of its own run directory. Here:
+each seed's config, run directory, logger and evaluation fronts (`SeedRun`), and its share of
+the stacked environment state as a lone run's checkpoint holds it.
 """
 
 from __future__ import annotations
 
-import contextlib
-from pathlib import Path
-from typing import Any, Callable, Sequence
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 import torch
 
-from mocha_torch.run_dir import CHECKPOINT, RunDir
-from mocha_torch.runner.checkpoint import load_checkpoint
-from mocha_torch.runner.config import TrainConfig, flatten
-from mocha_torch.runner.migrations import saved_config
-from mocha_torch.runner.options import build_config
-from mocha_torch.runner.stopping import StopRequest
-from mocha_torch.runner.trainer import Trainer, timed, training_session
+from mocha_torch.evaluation import TrainingFronts
+from mocha_torch.run_dir import RunDir
+from mocha_torch.runner.config import TrainConfig
+from mocha_torch.runner.logger import TrainLogger
 
 
 def check_seeds(seeds: Sequence[int]) -> list[int]:
@@ -33,95 +29,54 @@ def check_seeds(seeds: Sequence[int]) -> list[int]:
     return seeds
 
 
-def check_graphs(cfg: TrainConfig, runs: int) -> None:
-    """Refuse both CUDA graphs for several runs side by side: two seeds with both stopped with an
-    illegal memory access on an H200 (docs/performance.md), while each graph alone ran."""
-    if runs > 1 and cfg.speed.collect_cuda_graph and cfg.speed.update_cuda_graph:
-        raise ValueError(f"{runs} seeds in one process cannot use both speed.collect_cuda_graph and "
-                         "speed.update_cuda_graph (it fails with an illegal memory access on the GPU); turn one off, "
-                         "e.g. --speed.update-cuda-graph false, or train each seed in its own process")
+@dataclass
+class SeedRun:
+    """One seed of a training: its config (the training's, with this seed), its run directory, its
+    logger and its evaluation fronts (of the lone policy the trainer loads with this seed's weights)."""
+
+    cfg: TrainConfig
+    dir: RunDir
+    logger: TrainLogger
+    fronts: TrainingFronts
 
 
-def start_seeds(cfg: TrainConfig, seeds: Sequence[int], run_dir: str | Path,
-                make_env: Callable[[TrainConfig], Any] | None = None) -> list[Trainer]:
-    """A new run per seed under `run_dir`, each `cfg` with its own `seed`. `make_env(cfg)` may
-    supply each run's environment (default: the robot's simulator)."""
-    check_graphs(cfg, len(check_seeds(seeds)))
-    stop = StopRequest()
-    trainers = []
-    for seed in seeds:
-        seed_cfg = build_config({**flatten(cfg.to_dict()), "seed": seed})
-        env = make_env(seed_cfg) if make_env else None
-        trainers.append(Trainer(seed_cfg, RunDir(run_dir).seed_dir(seed).path, env=env, stop=stop))
-    return trainers
+def seed_runs(cfg: TrainConfig, seeds: Sequence[int] | None, run_dir: RunDir, objective_names: tuple[str, ...],
+              fronts: dict[str, Any], is_main: bool) -> list[SeedRun]:
+    """The runs of `seeds` under `run_dir` (`RUN/seedN`), or (`seeds` None) the one run of
+    `cfg.seed` in `run_dir` itself. `fronts`: `TrainingFronts`' arguments but the config. Only the
+    first run shows a progress bar: the seeds advance together."""
+    runs = []
+    for i, seed in enumerate([cfg.seed] if seeds is None else seeds):
+        seed_cfg = dataclasses.replace(cfg, seed=seed)
+        folder = run_dir if seeds is None else RunDir(run_dir.seed_dir(seed).path, run_dir.robot)
+        logger = TrainLogger(folder, seed_cfg, objective_names, enabled=is_main)
+        logger.progress = logger.progress and i == 0
+        runs.append(SeedRun(seed_cfg, folder, logger, TrainingFronts(seed_cfg, **fronts)))
+    return runs
 
 
-def resume_seeds(run_dir: str | Path, overrides: dict[str, Any] | None = None,
-                 make_env: Callable[[TrainConfig], Any] | None = None) -> list[Trainer]:
-    """Every seed run of `run_dir`, each from its own checkpoint."""
-    runs = RunDir(run_dir).seed_runs()
-    if not runs:
-        raise ValueError(f"{run_dir} holds no seed runs (seedN/{CHECKPOINT}); start one with --seeds")
-    configs = [saved_config(load_checkpoint(run.checkpoint)["config"], overrides=overrides) for run in runs]
-    check_graphs(configs[0], len(runs))
-    stop = StopRequest()
-    return [Trainer.resume(run.path, overrides, stop=stop, env=make_env(cfg) if make_env else None)
-            for run, cfg in zip(runs, configs)]
+def check_together(configs: Sequence[TrainConfig], where: str) -> None:
+    """Refuse seed runs whose configs differ in more than their seed: they cannot train as one batch."""
+    first = {**configs[0].to_dict(), "seed": None}
+    for cfg in configs[1:]:
+        other = {**cfg.to_dict(), "seed": None}
+        differ = sorted(k for k in first if first[k] != other[k])
+        if differ:
+            raise ValueError(f"the seed runs of {where} differ in {', '.join(differ)} (seed {configs[0].seed}: "
+                             f"{[first[k] for k in differ]}, seed {cfg.seed}: {[other[k] for k in differ]}): "
+                             f"seeds trained together share every other field; resume each seed's run directory "
+                             f"on its own")
 
 
-def side_by_side(trainers: Sequence[Trainer]) -> None:
-    """Give each run its own CUDA stream (on a GPU) and all but the first run no progress bar
-    (they advance together)."""
-    if trainers[0].device.type == "cuda":
-        torch.cuda.synchronize(trainers[0].device)  # buffers were made on the default stream
-        for trainer in trainers:
-            trainer.stream = torch.cuda.Stream(trainer.device)
-    for trainer in trainers[1:]:
-        trainer.logger.progress = False
+def seed_worlds(env_state: dict[str, Any], s: int, seeds: int) -> dict[str, Any]:
+    """Seed `s`'s share of an environment state of `seeds` stacked seeds (`env.state_dict()`: every
+    tensor per world, seed-major; `generators`, one per seed), as one seed's env holds it, with its
+    generator's state as `generator` (a lone run's checkpoint)."""
+    state = {k: v.unflatten(0, (seeds, -1))[s].clone() for k, v in env_state.items() if k != "generators"}
+    return {**state, "generator": env_state["generators"][s]}
 
 
-def train_seeds(trainers: Sequence[Trainer]) -> None:
-    """Train the runs side by side until each reaches its `cfg.steps`: `Trainer.run`'s loop, with
-    each iteration the iteration of every run not yet finished (`train_iterations`)."""
-    side_by_side(trainers)
-    with training_session(trainers) as install_handlers:
-        while not trainers[0].stop_agreed():
-            active = [t for t in trainers if not t.finished]
-            if not active:
-                break
-            for trainer, out in zip(active, train_iterations(active)):
-                trainer.after_iteration(out)
-            install_handlers()
-
-
-def train_iterations(trainers: Sequence[Trainer]) -> list[dict[str, Any]]:
-    """One iteration of each run: every rollout is launched before any is waited for, then every
-    update, so that on a GPU the runs' work (each on its own stream) overlaps. Each run's
-    `collect_s` and `learn_s` are those of all of them together."""
-    def collect() -> list:
-        _each(trainers, "launch_rollout")
-        return _each(trainers, "finish_rollout")
-
-    stats, collect_s = timed(collect, trainers[0].device)
-    metrics, learn_s = timed(lambda: _each(trainers, "learn"), trainers[0].device)
-    for trainer in trainers:
-        trainer.advance()
-    return [{**s, **m, "collect_s": collect_s, "learn_s": learn_s} for s, m in zip(stats, metrics)]
-
-
-def _each(trainers: Sequence[Trainer], method: str) -> list:
-    """`trainer.<method>()` of each run in turn, each on the run's own stream."""
-    out = []
-    for trainer in trainers:
-        with _on_stream(trainer):
-            out.append(getattr(trainer, method)())
-    return out
-
-
-def _on_stream(trainer: Trainer):
-    """Run this run's work on its own CUDA stream, if it has one, after the work already queued on
-    the current stream (a checkpoint, an evaluation)."""
-    if trainer.stream is None:
-        return contextlib.nullcontext()
-    trainer.stream.wait_stream(torch.cuda.current_stream(trainer.device))
-    return torch.cuda.stream(trainer.stream)
+def stacked_worlds(states: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The environment state of stacked seeds from each seed's (`seed_worlds`' inverse)."""
+    per_world = {k: torch.cat([state[k] for state in states]) for k in states[0] if k != "generator"}
+    return {**per_world, "generators": [state["generator"] for state in states]}

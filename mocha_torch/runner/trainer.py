@@ -1,7 +1,7 @@
 """A training run: epochs of (design, trade-off) grids, rollouts, MO-PPO updates, logging, quick
 evaluation fronts, checkpoints and exact resume; on one process or data-parallel over several
-(`runner/distributed.py`, docs/distributed.md). `Trainer.run` is the loop of one run; several
-seeds side by side wrap the same iterations (`runner/seeds.py`)."""
+(`runner/distributed.py`, docs/distributed.md); of one seed, or of several seeds trained as one
+batch (`runner/seeds.py`, `networks/stacked.py`). `Trainer.run` is the loop."""
 
 from __future__ import annotations
 
@@ -15,17 +15,18 @@ import torch
 from envs import get_robot
 from mocha_torch.algorithm import MOPPO
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
-from mocha_torch.evaluation import TrainingFronts
 from mocha_torch.networks import param_count
+from mocha_torch.networks.stacked import load_seed_states, seed_state
+from mocha_torch.policy import ContextPolicy
 from mocha_torch.run_dir import RunDir
-from mocha_torch.runner.checkpoint import damaged, load_checkpoint, save_checkpoint
+from mocha_torch.runner.checkpoint import damaged, load_checkpoints, save_checkpoints
 from mocha_torch.runner.config import TrainConfig
 from mocha_torch.runner.distributed import Distributed, check_split, current, rank_seed
-from mocha_torch.runner.logger import TrainLogger
 from mocha_torch.runner.migrations import saved_config
 from mocha_torch.runner.rollout import RolloutCollector
-from mocha_torch.runner.run import DIMS, build_networks
+from mocha_torch.runner.run import DIMS, build_networks, build_seed_networks
 from mocha_torch.runner.run_lock import training_lock
+from mocha_torch.runner.seeds import check_seeds, check_together, seed_runs, seed_worlds, stacked_worlds
 from mocha_torch.runner.stopping import StopRequest
 
 
@@ -42,16 +43,21 @@ def epoch_grid(cfg: TrainConfig, n_obj: int, design_dim: int, epoch: int, device
 class Trainer:
     """Trains the MDH (or the MDMLP) on one robot; `run()` until `cfg.steps` env steps.
 
-    Under `torchrun` (or any initialised process group; `dist` defaults to it) this process is
-    one of R ranks: it simulates designs `r*M/R ... (r+1)*M/R - 1` of each epoch's grid, so
-    `env` (if given) must have `M*K*C/R` worlds. Sizes in `cfg` stay global.
+    `seeds` (`train --seeds`): those seeds trained as one batch, each into `run_dir/seedN` as the run
+    that `--seed N` alone trains; without, the one seed `cfg.seed` into `run_dir`. One seed is the
+    `S = 1` case of the same code: one simulator of `S*N` worlds (seed `s`'s designs in block `s`),
+    networks whose every weight has a leading seed axis (`networks/stacked.py`), one optimiser step
+    and one CUDA graph per phase for all seeds; each seed's input statistics, random streams, grids,
+    minibatch draws and gradient clip its own (docs/training.md).
 
-    `stop` may be shared by runs trained side by side (`runner/seeds.py`), and `stream` (a CUDA
-    stream they set before the first iteration) runs this run's work beside theirs.
+    Under `torchrun` (or any initialised process group; `dist` defaults to it) this process is
+    one of R ranks: it simulates designs `r*M/R ... (r+1)*M/R - 1` of each seed's epoch grid, so
+    `env` (if given) must have `S*M*K*C/R` worlds, in one block per seed. Sizes in `cfg` stay
+    global, per seed.
     """
 
     def __init__(self, cfg: TrainConfig, run_dir: str | Path, env=None, dist: Distributed | None = None,
-                 stop: StopRequest | None = None):
+                 seeds: Sequence[int] | None = None):
         self.cfg = cfg
         self.dist = dist = dist or current()
         check_split(cfg.designs, cfg.tradeoffs, cfg.ppo.minibatches, dist.world_size)
@@ -61,25 +67,29 @@ class Trainer:
             torch.backends.cudnn.allow_tf32 = cfg.speed.tf32
         elif cfg.cpu_threads:
             torch.set_num_threads(cfg.cpu_threads)
-        torch.manual_seed(cfg.seed)  # the same on every rank: identical initial networks
-        seed = rank_seed(cfg.seed, dist.rank)  # this rank's action-noise and reset-noise streams
-        M, N = cfg.designs // dist.world_size, cfg.num_worlds // dist.world_size  # this rank's share
+        self.seeds = [cfg.seed] if seeds is None else check_seeds(seeds)
+        S = len(self.seeds)
+        streams = [rank_seed(seed, dist.rank) for seed in self.seeds]  # this rank's action- and reset-noise streams
+        M, N = cfg.designs // dist.world_size, cfg.num_worlds // dist.world_size  # this rank's share of each seed's
         robot = get_robot(cfg.robot)
         self.dir = RunDir(run_dir, robot)
         if env is None:
             from mocha_torch.env import MochaEnv, SimConfig
 
-            env = MochaEnv(robot, N, self.device, seed, SimConfig(check_inputs=False, compile_step=cfg.speed.collect_compile))
-        if env.num_worlds != N:
+            env = MochaEnv(robot, S * N, self.device, streams, SimConfig(check_inputs=False,
+                                                                         compile_step=cfg.speed.collect_compile))
+        if env.num_worlds != S * N:
             raise ValueError(f"env has {env.num_worlds} worlds, config needs M*K*C = {cfg.num_worlds}"
-                             + (f" / {dist.world_size} processes = {N}" if dist.enabled else ""))
+                             + (f" / {dist.world_size} processes" if dist.enabled else "")
+                             + (f" for each of {S} seeds" if S > 1 else "") + f" = {S * N}")
         self.env, self.robot = env, robot
         self.n_obj = env.n_obj
         self.dims = {name: getattr(env, name) for name in DIMS}
-        self.policy, critic = build_networks(cfg, self.dims, torch.bfloat16 if cfg.speed.bf16 else torch.float32)
+        hidden_dtype = torch.bfloat16 if cfg.speed.bf16 else torch.float32
+        self.policy, critic = build_seed_networks(cfg, self.seeds, self.dims, hidden_dtype)  # the same on every rank
         self.policy.to(self.device)
         self.critic = critic.to(self.device)
-        self.ppo = MOPPO(self.policy, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, seed,
+        self.ppo = MOPPO(self.policy, self.critic, cfg.ppo, M, cfg.tradeoffs, cfg.trials, self.device, streams,
                          reduce_gradients=dist.average_gradients if dist.enabled else None,
                          trajectory_length=cfg.unroll, cuda_graph=cfg.speed.update_cuda_graph,
                          compile_loss=cfg.speed.update_compile, fused_adam=cfg.speed.fused_adam)
@@ -87,45 +97,47 @@ class Trainer:
         self.collector = RolloutCollector(cfg, env, self.ppo, dist)
         self.iteration = self.env_steps = 0
         self.contexts: torch.Tensor | None = None
-        self.logger = TrainLogger(self.dir, cfg, env.objective_names, enabled=dist.is_main)
-        self.fronts = TrainingFronts(cfg, self.policy, robot, self.device, (env.n_obj, env.design_dim))
-        self.stop = stop or StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
-        self.stream: torch.cuda.Stream | None = None
+        self._lone = build_networks(cfg, self.dims, hidden_dtype)[0].to(self.device)  # seed_policy's
+        fronts = {"policy": self._lone, "robot": robot, "device": self.device, "dims": (env.n_obj, env.design_dim)}
+        self.runs = seed_runs(cfg, seeds, self.dir, env.objective_names, fronts, dist.is_main)
+        self.stop = StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
 
     @property
     def param_counts(self) -> dict[str, int]:
-        return {"actor": param_count(self.policy.actor), "critic": param_count(self.critic)}
+        """One seed's actor and critic parameters."""
+        return {"actor": param_count(self._lone.actor), "critic": param_count(self.critic) // len(self.seeds)}
+
+    def seed_policy(self, s: int = 0) -> ContextPolicy:
+        """Seed `s`'s policy as its lone run holds it, at this iteration: one lone policy, loaded with
+        that seed's weights and input statistics at every call (the evaluations take it)."""
+        self._lone.actor.load_state_dict(seed_state(self.policy.actor, s))
+        self._lone.normalizer.load_state_dict(seed_state(self.policy.normalizer, s))
+        return self._lone
 
     # --- the grid --------------------------------------------------------------------------
-    def _start_epoch(self, epoch: int) -> None:
-        designs, tradeoffs = epoch_grid(self.cfg, self.n_obj, self.env.design_dim, epoch, self.device)
-        self.contexts = context_grid(self.dist.local_designs(designs), tradeoffs)  # [G / R, n_obj + D]
-        self.collector.start_epoch(self.contexts)
+    def _epoch_contexts(self, epoch: int) -> torch.Tensor:
+        """Every seed's contexts of epoch `epoch`, seed-major: each seed's own grid (`epoch_grid`),
+        this rank's designs of it; `[S * G / R, n_obj + D]`."""
+        grids = [epoch_grid(run.cfg, self.n_obj, self.env.design_dim, epoch, self.device) for run in self.runs]
+        return torch.cat([context_grid(self.dist.local_designs(designs), tradeoffs) for designs, tradeoffs in grids])
 
     # --- one iteration ---------------------------------------------------------------------
     def collect(self) -> dict[str, torch.Tensor]:
-        """One rollout of `unroll` steps in every world; returns episode statistics (tensors)
-        over the worlds of every rank."""
-        self.launch_rollout()
-        return self.finish_rollout()
-
-    def launch_rollout(self) -> None:
-        """The rollout's control steps, with no host sync: on a GPU they are queued, not waited for."""
+        """One rollout of `unroll` steps in every world (the grid redrawn first at an epoch's start);
+        returns each seed's episode statistics (tensors `[S, ...]`) over its worlds of every rank."""
         if self.iteration % self.cfg.epoch_iterations == 0 or self.contexts is None:
-            self._start_epoch(self.iteration // self.cfg.epoch_iterations)
+            self.contexts = self._epoch_contexts(self.iteration // self.cfg.epoch_iterations)
+            self.collector.start_epoch(self.contexts)
         self.collector.launch(self.contexts)
-
-    def finish_rollout(self) -> dict[str, torch.Tensor]:
-        """The launched rollout's bootstrap values, normaliser update and episode statistics."""
         return self.collector.finish()
 
     def learn(self) -> dict[str, torch.Tensor]:
-        """The MO-PPO update on the last rollout; its metrics averaged over ranks, for logging."""
+        """The MO-PPO update on the last rollout; each seed's metrics averaged over ranks, for logging."""
         return self.dist.mean(self.ppo.update(self.collector.storage, self.contexts))
 
     def train_iteration(self) -> dict[str, Any]:
-        """A rollout and the update on it: the rollout's statistics, the update's metrics and the
-        seconds each took (`collect_s`, `learn_s`)."""
+        """A rollout and the update on it: each seed's rollout statistics and update metrics (`[S, ...]`)
+        and the seconds each took for all seeds (`collect_s`, `learn_s`)."""
         stats, collect_s = timed(self.collect, self.device)
         metrics, learn_s = timed(self.learn, self.device)
         self.advance()
@@ -141,22 +153,29 @@ class Trainer:
         """Train until `cfg.steps`: collect a rollout, update, log, evaluate and checkpoint when due,
         iteration after iteration; a checkpoint at the end and on SIGINT/SIGTERM (then returns).
         Under several ranks, every rank must call it."""
-        with training_session([self]) as install_handlers:
+        with training_session(self) as install_handlers:
             while not self.stop_agreed() and not self.finished:
                 self.after_iteration(self.train_iteration())
                 install_handlers()  # again: a library this iteration imported may have replaced them
 
     def after_iteration(self, out: dict[str, Any]) -> None:
-        """Log the iteration, evaluate and checkpoint when due."""
+        """Log each seed's iteration, evaluate and checkpoint when due."""
         cfg = self.cfg
-        self.logger.iteration(self.iteration, self.env_steps, out)
-        for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
-            if every and self.iteration % every == 0 and self.dist.is_main:
-                self.logger.evaluation(self.iteration, self.env_steps, self.fronts(kind), kind)
+        for s, run in enumerate(self.runs):
+            run.logger.iteration(self.iteration, self.env_steps, {k: v[s] if isinstance(v, torch.Tensor) else v
+                                                                  for k, v in out.items()})
+            for kind, every in (("eval", cfg.eval_every), ("eval_mocha", cfg.mocha_eval_every)):
+                if every and self.iteration % every == 0 and self.dist.is_main:
+                    run.logger.evaluation(self.iteration, self.env_steps, self.evaluate(s, kind), kind)
         if self.iteration % cfg.checkpoint_every == 0:
             self.save()
         if cfg.keep_checkpoints and self.iteration % cfg.keep_checkpoints == 0:
-            self.save(self.dir.kept_checkpoint(self.iteration))
+            self.save(kept=True)
+
+    def evaluate(self, s: int = 0, kind: str = "eval") -> dict:
+        """Seed `s`'s evaluation front of kind `kind` (`evaluation.TrainingFronts`) under its policy now."""
+        self.seed_policy(s)
+        return self.runs[s].fronts(kind)
 
     @property
     def finished(self) -> bool:
@@ -173,92 +192,112 @@ class Trainer:
         return agreed
 
     # --- checkpoints -----------------------------------------------------------------------
-    def state_dict(self) -> dict[str, Any]:
-        """The whole training state in the single-process world layout `[N, ...]`, whatever the
-        number of ranks (a collective under several ranks: every rank must call it). The
-        generators under `ppo` and `env` are rank 0's; `rank_generators` holds every rank's."""
-        env, dist = self.env, self.dist
-        ppo_state, env_state = self.ppo.state_dict(), env.state_dict()
-        state = {"config": self.cfg.to_dict(), "dims": self.dims, "iteration": self.iteration,
-                 "env_steps": self.env_steps, "ppo": ppo_state, "normalizer": self.policy.normalizer.state_dict(),
-                 "env": dist.gather_worlds(env_state), "episode_return": dist.gather_worlds(self.collector.episode_return.clone()),
-                 "logger": self.logger.state_dict(), "world_size": dist.world_size}
-        if dist.enabled:
-            state["rank_generators"] = {"ppo": dist.all_gather(ppo_state["generator"]),
-                                        "env": dist.all_gather(env_state["generator"])}
-        return state
+    def state_dicts(self) -> list[dict[str, Any]]:
+        """Each seed's training state as its lone run's checkpoint holds it, in the single-process
+        world layout `[N, ...]`, whatever the number of ranks (a collective under several ranks: every
+        rank must call it). The generators under `ppo` and `env` are rank 0's; `rank_generators`
+        holds every rank's."""
+        env, dist, S = self.env, self.dist, len(self.runs)
+        ppo_states, env_state = self.ppo.state_dicts(), env.state_dict()
+        episode_return = self.collector.episode_return.unflatten(0, (S, -1))
+        states = []
+        for s, run in enumerate(self.runs):
+            env_s = seed_worlds(env_state, s, S)
+            state = {"config": run.cfg.to_dict(), "dims": self.dims, "iteration": self.iteration,
+                     "env_steps": self.env_steps, "ppo": ppo_states[s],
+                     "normalizer": seed_state(self.policy.normalizer, s), "env": dist.gather_worlds(env_s),
+                     "episode_return": dist.gather_worlds(episode_return[s].clone()),
+                     "logger": run.logger.state_dict(), "world_size": dist.world_size}
+            if dist.enabled:
+                state["rank_generators"] = {"ppo": dist.all_gather(ppo_states[s]["generator"]),
+                                            "env": dist.all_gather(env_s["generator"])}
+            states.append(state)
+        return states
 
-    def save(self, path: Path | None = None) -> Path:
-        """Write a checkpoint. Under several ranks every rank must call it: rank 0 writes, and it
-        returns on every rank once the file is written."""
-        path = path or self.dir.checkpoint
-        state = self.state_dict()
+    def save(self, kept: bool = False) -> None:
+        """Write each seed's checkpoint (`kept`: its copy kept for this iteration). Under several ranks
+        every rank must call it: rank 0 writes, and it returns on every rank once the files are written."""
+        states = self.state_dicts()
         if self.dist.is_main:
-            self.dir.path.mkdir(parents=True, exist_ok=True)
-            save_checkpoint(path, state)
+            for run in self.runs:
+                run.dir.path.mkdir(parents=True, exist_ok=True)
+            save_checkpoints([run.dir.kept_checkpoint(self.iteration) if kept else run.dir.checkpoint
+                              for run in self.runs], states)
         self.dist.barrier()
-        return path
 
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        """Restore `state_dict()`; each rank takes its share of the worlds. With the number of
-        ranks that wrote it, the resume is exact; with another, every rank's random streams are
-        reseeded from (seed, rank, iteration)."""
+    def load_state_dicts(self, states: Sequence[dict[str, Any]]) -> None:
+        """Restore `state_dicts()`, one state per seed; each rank takes its share of the worlds. With
+        the number of ranks that wrote them, the resume is exact; with another, every rank's random
+        streams are reseeded from (seed, rank, iteration)."""
         dist = self.dist
-        self.iteration, self.env_steps = state["iteration"], state["env_steps"]
-        ppo_state, env_state = dict(state["ppo"]), dist.slice_worlds(state["env"])
-        written_by = state.get("world_size", 1)  # checkpoints of one process may lack it
-        if isinstance(written_by, bool) or not isinstance(written_by, int) or written_by < 1:
-            raise ValueError(f"world_size is {type(written_by).__name__} {written_by!r:.40}, not a number of processes")
+        if len(states) != len(self.runs):
+            raise ValueError(f"{len(states)} checkpoints for {len(self.runs)} seeds")
+        self.iteration, self.env_steps = states[0]["iteration"], states[0]["env_steps"]
+        written_by = {_world_size(state) for state in states}
+        if len(written_by) > 1:
+            raise ValueError(f"the seeds' checkpoints were written by {sorted(written_by)} processes")
+        written_by = written_by.pop()
         same_ranks = written_by == dist.world_size
-        if same_ranks and dist.enabled:
-            ppo_state["generator"] = state["rank_generators"]["ppo"][dist.rank]
-            env_state = {**env_state, "generator": state["rank_generators"]["env"][dist.rank]}
-        self.ppo.load_state_dict(_to(ppo_state, self.device))
-        self.policy.normalizer.load_state_dict(state["normalizer"])
-        self.logger.load_state_dict(state["logger"])
-        epoch = self.iteration // self.cfg.epoch_iterations  # redrawn anyway if at a boundary
-        designs, tradeoffs = epoch_grid(self.cfg, self.n_obj, self.env.design_dim, epoch, self.device)
-        self.contexts = context_grid(dist.local_designs(designs), tradeoffs)
-        self.collector.obs = self.env.load_state_dict(_to(env_state, self.device))
-        self.collector.episode_return.copy_(dist.slice_worlds(state["episode_return"]))
+        ppo_states, env_states = [], []
+        for state in states:
+            ppo_state, env_state = dict(state["ppo"]), dist.slice_worlds(state["env"])
+            if same_ranks and dist.enabled:
+                ppo_state["generator"] = state["rank_generators"]["ppo"][dist.rank]
+                env_state = {**env_state, "generator": state["rank_generators"]["env"][dist.rank]}
+            ppo_states.append(_to(ppo_state, self.device))
+            env_states.append(env_state)
+        self.ppo.load_state_dicts(ppo_states)
+        load_seed_states(self.policy.normalizer, [state["normalizer"] for state in states])
+        for run, state in zip(self.runs, states):
+            run.logger.load_state_dict(state["logger"])
+        self.contexts = self._epoch_contexts(self.iteration // self.cfg.epoch_iterations)  # redrawn anyway at a boundary
+        self.collector.obs = self.env.load_state_dict(_to(stacked_worlds(env_states), self.device))
+        self.collector.episode_return.copy_(torch.cat([dist.slice_worlds(state["episode_return"]) for state in states]))
         if not same_ranks:
             _reseed(self, written_by)
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, env=None,
-               dist: Distributed | None = None, stop: StopRequest | None = None) -> "Trainer":
-        """Continue the run in `run_dir` from its checkpoint; `overrides` may change e.g. `steps`.
-        Any number of ranks can resume a checkpoint written by any number of ranks."""
-        file = RunDir(run_dir).checkpoint
-        state = load_checkpoint(file)
-        trainer = cls(saved_config(state["config"], overrides=overrides), run_dir, env=env, dist=dist, stop=stop)
+               dist: Distributed | None = None) -> "Trainer":
+        """Continue the run in `run_dir` from its checkpoint, or every seed of a `--seeds` run
+        directory together, each from its own; `overrides` may change e.g. `steps`. Any number of
+        ranks can resume checkpoints written by any number of ranks."""
+        root = RunDir(run_dir)
+        several = not root.checkpoint.exists() and bool(root.seed_runs())
+        runs = root.seed_runs() if several else [root]
+        states = load_checkpoints([run.checkpoint for run in runs])
+        configs = [saved_config(state["config"], overrides=overrides) for state in states]
+        for run, cfg in zip(runs, configs):
+            if several and run.path != root.seed_dir(cfg.seed).path:
+                raise ValueError(f"{run.path} holds the run of seed {cfg.seed}; rename it {root.seed_dir(cfg.seed).path}")
+        check_together(configs, str(run_dir))
+        trainer = cls(configs[0], run_dir, env=env, dist=dist, seeds=[cfg.seed for cfg in configs] if several else None)
         try:  # a damaged entry fails here, before any training
-            trainer.load_state_dict(state)
+            trainer.load_state_dicts(states)
         except (KeyError, IndexError, TypeError, ValueError, RuntimeError, AttributeError) as e:
-            raise damaged(file, e) from None
+            raise damaged(root.path if several else root.checkpoint, e) from None
         return trainer
 
 
 @contextlib.contextmanager
-def training_session(trainers: Sequence[Trainer]):
-    """What every training has around its iterations: each run directory locked by the rank that
-    writes it, the loggers started, SIGINT/SIGTERM handled (it yields the function that installs
+def training_session(trainer: Trainer):
+    """What every training has around its iterations: each seed's run directory locked by the rank
+    that writes it, the loggers started, SIGINT/SIGTERM handled (it yields the function that installs
     the handlers again). Then, still under the handlers, so that a signal now (a job's time limit)
-    lets them finish instead of killing the process mid-save: the last checkpoints and the curves.
-    Runs trained together share one `StopRequest`: a signal stops all of them after one iteration."""
-    stop = trainers[0].stop
-    assert all(t.stop is stop for t in trainers), "runs trained side by side share one StopRequest"
+    lets them finish instead of killing the process mid-save: the last checkpoints and the curves. A
+    signal stops every seed after the same iteration."""
     with contextlib.ExitStack() as locks:
-        for trainer in (t for t in trainers if t.dist.is_main):
-            locks.enter_context(training_lock(trainer.dir.path))
-        for trainer in trainers:
-            trainer.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
-                                 trainer.param_counts)
-        with stop.handling_signals() as install_handlers:
+        if trainer.dist.is_main:
+            for run in trainer.runs:
+                locks.enter_context(training_lock(run.dir.path))
+        for run in trainer.runs:
+            run.logger.start(trainer.iteration, trainer.env_steps, trainer.device, trainer.dist.world_size,
+                             trainer.param_counts)
+        with trainer.stop.handling_signals() as install_handlers:
             yield install_handlers
-            for trainer in trainers:
-                trainer.save()
-                trainer.logger.close(interrupted=stop.requested)
+            trainer.save()
+            for run in trainer.runs:
+                run.logger.close(interrupted=trainer.stop.requested)
 
 
 def timed(work: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
@@ -269,12 +308,22 @@ def timed(work: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
     return out, time.perf_counter() - start
 
 
+def _world_size(state: dict[str, Any]) -> int:
+    """The number of processes that wrote a checkpoint (checkpoints of one process may lack it)."""
+    written_by = state.get("world_size", 1)
+    if isinstance(written_by, bool) or not isinstance(written_by, int) or written_by < 1:
+        raise ValueError(f"world_size is {type(written_by).__name__} {written_by!r:.40}, not a number of processes")
+    return written_by
+
+
 def _reseed(trainer: Trainer, written_by: int) -> None:
-    """Every rank's random streams from (seed, rank, iteration), for a checkpoint of another number of ranks."""
+    """Every rank's random streams of every seed from (seed, rank, iteration), for a checkpoint of
+    another number of ranks."""
     dist = trainer.dist
-    seed = rank_seed(trainer.cfg.seed, dist.rank, trainer.iteration)
-    trainer.ppo.generator.manual_seed(seed)
-    trainer.env.generator.manual_seed(seed)
+    for run, ppo_generator, env_generator in zip(trainer.runs, trainer.ppo.generators, trainer.env.generators):
+        seed = rank_seed(run.cfg.seed, dist.rank, trainer.iteration)
+        ppo_generator.manual_seed(seed)
+        env_generator.manual_seed(seed)
     if dist.is_main:
         print(f"the checkpoint was written by {written_by} process(es), this run has {dist.world_size}: "
               f"action-noise and reset-noise streams reseeded from (seed, rank, iteration {trainer.iteration}); "
@@ -289,7 +338,7 @@ def _sync(device: torch.device) -> None:
 def _to(tree, device):
     """Move the tensors of a nested dict to `device` (generator states stay on the CPU)."""
     if isinstance(tree, dict):
-        return {k: v if k == "generator" else _to(v, device) for k, v in tree.items()}
+        return {k: v if k in ("generator", "generators") else _to(v, device) for k, v in tree.items()}
     if isinstance(tree, list):
         return [_to(v, device) for v in tree]
     return tree.to(device) if isinstance(tree, torch.Tensor) else tree
