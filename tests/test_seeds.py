@@ -21,7 +21,7 @@ from mocha_torch.runner import Trainer, load_run  # noqa: E402
 from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint, load_checkpoints, save_checkpoints  # noqa: E402
 from test_reliability import TINY_OPTIONS, TINY_STEPS, _train_command, _wait_for_iteration  # noqa: E402
 from test_training import toy_config  # noqa: E402
-from tiny_run import D6, W3, assert_same, checkpoint, history  # noqa: E402
+from tiny_run import D6, W3, assert_same, checkpoint, history, tiny_config  # noqa: E402
 from toy_env import ToyEnv  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_thread")  # conftest.py
@@ -57,6 +57,17 @@ def test_a_stacked_seed_is_its_lone_run_bit_for_bit(tmp_path, case):
     assert (json.loads((tmp_path / "group" / "seed1" / "config.json").read_text())
             == json.loads((tmp_path / "alone" / "config.json").read_text()))
     assert not (tmp_path / "group" / "checkpoint.pt").exists()
+
+
+def test_a_stacked_ant_seed_is_its_lone_run(tmp_path):
+    """The ant (a free base, 5 RK4 substeps per control step) in MuJoCo Warp: seed 1 of 2 stacked
+    seeds, in one simulation of twice the worlds, is seed 1 alone after 2 iterations, bit for bit."""
+    stacked = Trainer(tiny_config("ant"), tmp_path / "group", seeds=[0, 1])
+    alone = Trainer(tiny_config("ant", seed=1), tmp_path / "alone")
+    assert stacked.env.num_worlds == 2 * alone.env.num_worlds
+    for _ in range(2):
+        stacked.train_iteration(), alone.train_iteration()
+    assert_same(stacked.state_dicts()[1], alone.state_dicts()[0])
 
 
 def test_resumed_stacked_seeds_continue_as_uninterrupted_ones(tmp_path):

@@ -35,7 +35,7 @@ class TrainLogger:
         self.wall_s = 0.0  # training wall-clock, carried across resumes
         self._t_last = None
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
-        self.progress = cfg.progress  # a progress bar (off for all but one of runs trained side by side)
+        self.progress = cfg.progress  # a progress bar (off for all but the first of stacked seeds)
 
     def start(self, iteration: int, env_steps: int, device, ranks: int, param_counts: dict[str, int]) -> None:
         """Open the writers of a run starting (or resuming) at `iteration`, on `ranks` processes."""

@@ -1,6 +1,6 @@
 """Ctrl-C and SIGTERM as a request to stop: finish the iteration, write a checkpoint, return.
 
-One `StopRequest` serves one run, or every run trained side by side in one process
+One `StopRequest` serves a training, one seed or several trained as one batch
 (`runner/seeds.py`): a signal stops all of them after the same iteration.
 """
 

@@ -111,7 +111,6 @@ class BatchedSimulator:
         self.root_xpos = wp.to_torch(self.data.xpos)[:, self.base_model.body(ROOT_BODY).id]  # [N, 3], the torso's
         self.overflow = wp.to_torch(self.data.overflow)  # [N] bitmask, sticky until we clear it
         self._graph = None
-        self._warp_stream = None  # this simulator's own: several simulators' steps may overlap
         self._within_torch_graphs: list = []  # Warp's records of steps captured into torch graphs
 
     @property
@@ -160,9 +159,7 @@ class BatchedSimulator:
             return
         # Warp runs on its own stream (CUDA cannot capture torch's default stream), ordered
         # after torch's pending work and before torch's next work by stream waits, not syncs.
-        if self._warp_stream is None:
-            self._warp_stream = wp.Stream(self._wp_device)
-        warp_stream = self._warp_stream
+        warp_stream = wp.get_stream(self._wp_device)
         warp_stream.wait_stream(wp.stream_from_torch(torch_stream))
         with wp.ScopedStream(warp_stream):
             if self._graph is None:
