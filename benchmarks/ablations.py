@@ -11,7 +11,7 @@ with the project's own command line, `python -m mocha_torch train ROBOT --preset
 `--jobs` trainings at a time. Each trained run, and each variant's networks at iteration 0
 (the same `Trainer`, not run), is then measured with the project's own code:
 
-- the quick evaluation front (`Trainer.fronts`: deterministic returns of a Das-Dennis
+- the quick evaluation front (`Trainer.evaluate`: deterministic returns of a Das-Dennis
   grid of trade-offs x the original and a fixed Sobol sample of designs) and its hypervolume
   and spacing (`metrics.py`), at `--eval-designs`, `--eval-partitions`, `--eval-steps`;
 - behavioural diversity across contexts: a fixed set of observations (visited by the run's own
@@ -131,12 +131,13 @@ def measure(trainer: Trainer, args: argparse.Namespace) -> dict[str, Any]:
     """The quick evaluation front's metrics and the behavioural diversity of `trainer`'s networks."""
     t0 = time.perf_counter()
     robot = trainer.robot
-    front = trainer.fronts()
-    obs = fixed_observations(trainer.policy, robot, args.obs_worlds, args.obs_steps, args.obs_every)
+    front = trainer.evaluate()
+    policy = trainer.seed_policy()
+    obs = fixed_observations(policy, robot, args.obs_worlds, args.obs_steps, args.obs_every)
     return {"iteration": trainer.iteration, "env_steps": trainer.env_steps,
             "hypervolume": front["hypervolume"], "spacing": front["spacing"],
             "front_returns": front["returns"].tolist(),
-            "diversity": behavioural_diversity(trainer.policy, robot, obs, args.div_designs, args.div_partitions),
+            "diversity": behavioural_diversity(policy, robot, obs, args.div_designs, args.div_partitions),
             "observations": obs.shape[0], "measure_s": time.perf_counter() - t0}
 
 
@@ -157,7 +158,7 @@ def measure_trained(args: argparse.Namespace, run_dir: Path) -> dict[str, Any]:
     trainer = Trainer.resume(run_dir, overrides=eval_overrides(args))
     logged = [[r["iteration"], r["eval/hypervolume"], r["eval/spacing"]]
               for r in RunDir(run_dir).history().evaluations("eval")]
-    return {**measure(trainer, args), "training_wall_s": trainer.logger.wall_s,
+    return {**measure(trainer, args), "training_wall_s": trainer.runs[0].logger.wall_s,
             "logged_eval_iteration_hypervolume_spacing": logged}
 
 
