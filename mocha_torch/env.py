@@ -52,7 +52,7 @@ class MochaEnv:
 
     def __init__(self, robot: ParametricRobot, num_worlds: int, device: str | torch.device = "cpu",
                  seed: int | Sequence[int] = 0, sim: SimConfig | None = None):
-        seeds = [seed] if isinstance(seed, int) else list(seed)
+        seeds = list(seed) if isinstance(seed, (list, tuple, range)) else [seed]
         for s in seeds:
             if not isinstance(s, int) or isinstance(s, bool) or not -(2**63) <= s < 2**64:
                 raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {s!r}.")

@@ -113,6 +113,9 @@ class ContextPolicy:
 
     def __call__(self, tradeoff, design) -> Policy:
         """The policy of one trade-off (on the simplex) and one design (in [0, 1])."""
+        if (self.seeds or 1) > 1:
+            raise ValueError(f"the policy of {self.seeds} stacked seeds is no one policy: take one seed's "
+                             f"(Trainer.seed_policy(s), or load_run of its run directory)")
         w = as_float_tensor(tradeoff, "trade-off", self.device).reshape(1, -1)
         d = as_float_tensor(design, "design", self.device).reshape(1, -1)
         check_tradeoffs(w, self.n_obj)

@@ -99,7 +99,8 @@ class Trainer:
         self.contexts: torch.Tensor | None = None
         self._lone = build_networks(cfg, self.dims, hidden_dtype)[0].to(self.device)  # seed_policy's
         fronts = {"policy": self._lone, "robot": robot, "device": self.device, "dims": (env.n_obj, env.design_dim)}
-        self.runs = seed_runs(cfg, seeds, self.dir, env.objective_names, fronts, dist.is_main)
+        self.runs = seed_runs(cfg, None if seeds is None else self.seeds, self.dir, env.objective_names, fronts,
+                              dist.is_main)
         self.stop = StopRequest(several_ranks=dist.enabled, announce=dist.is_main)
 
     @property
