@@ -326,7 +326,8 @@ def _seeds_rank(dist: Distributed, out: Path) -> None:
     first.run()
     stacked = Trainer.resume(out / "group", {"steps": cfg.steps}, env=rank_env(cfg, dist, seeds=[0, 1]), dist=dist)
     stacked.run()
-    alone = Trainer(toy_config(steps=cfg.steps, seed=1), out / "alone", env=rank_env(toy_config(seed=1), dist), dist=dist)
+    alone = Trainer(toy_config(steps=cfg.steps, seed=1), out / "alone", env=rank_env(toy_config(seed=1), dist),
+                    dist=dist)
     alone.run()
     torch.save({"stacked": trainer_state(stacked, 1), "alone": trainer_state(alone)}, out / f"rank{dist.rank}.pt")
 

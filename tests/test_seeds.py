@@ -18,7 +18,8 @@ sys.path.insert(0, str(Path(__file__).parent))
 from mocha_torch.algorithm.mo_ppo import clip_grad_norms  # noqa: E402
 from mocha_torch.cli import main  # noqa: E402
 from mocha_torch.runner import Trainer, load_run  # noqa: E402
-from mocha_torch.runner.checkpoint import CheckpointError, load_checkpoint, load_checkpoints, save_checkpoints  # noqa: E402
+from mocha_torch.runner.checkpoint import (CheckpointError, load_checkpoint, load_checkpoints,  # noqa: E402
+                                           save_checkpoints)
 from test_reliability import TINY_OPTIONS, TINY_STEPS, _train_command, _wait_for_iteration  # noqa: E402
 from test_training import toy_config  # noqa: E402
 from tiny_run import D6, W3, assert_same, checkpoint, history, tiny_config  # noqa: E402
@@ -41,7 +42,8 @@ def test_a_stacked_seed_is_its_lone_run_bit_for_bit(tmp_path, case):
     fields = CASES[case]
     cfg = toy_config(steps=2560 * 4, **fields)
     stacked = Trainer(cfg, tmp_path / "group", env=ToyEnv(2 * cfg.num_worlds, seed=[0, 1]), seeds=[0, 1])
-    alone = Trainer(toy_config(steps=cfg.steps, seed=1, **fields), tmp_path / "alone", env=ToyEnv(cfg.num_worlds, seed=1))
+    alone = Trainer(toy_config(steps=cfg.steps, seed=1, **fields), tmp_path / "alone",
+                    env=ToyEnv(cfg.num_worlds, seed=1))
     for _ in range(3):
         together, lone = stacked.train_iteration(), alone.train_iteration()
         for key, value in together.items():

@@ -29,7 +29,8 @@ class RolloutActing:
         self.S = len(seeds)
         if (policy.seeds or 1) != self.S or (critic.seeds or 1) != self.S:
             raise ValueError(f"{self.S} seeds need networks of {self.S} stacked seeds, got a policy of "
-                             f"{policy.seeds or 1} and a critic of {critic.seeds or 1} (networks.stacked.stack_networks)")
+                             f"{policy.seeds or 1} and a critic of {critic.seeds or 1} "
+                             f"(networks.stacked.stack_networks)")
         self.policy, self.critic, self.G, self.C, self.N = policy, critic, G, C, G * C
         self.n_obj = critic.n_obj
         self.device = torch.device(device)
@@ -104,4 +105,3 @@ class RolloutActing:
         if obs.dim() != 2 or obs.shape[0] != self.S * self.N:
             raise ValueError(f"obs: expected shape [{self._worlds}, obs_dim], got {tuple(obs.shape)}")
         return obs.unflatten(0, (self.S * self.G, self.C))
-

@@ -188,8 +188,8 @@ class MOPPO(RolloutActing):
         load_seed_states(self.critic, [state["critic"] for state in states])
         # capturable and fused follow this run's config, not the saved run's: a graph needs Adam's
         # step count on the device, an eager step on the CPU wants it off.
-        saved, mine = self._stacked_optimizer([state["optimizer"] for state in states]), \
-            {"capturable": self.cuda_graph, "fused": self.fused_adam}
+        saved = self._stacked_optimizer([state["optimizer"] for state in states])
+        mine = {"capturable": self.cuda_graph, "fused": self.fused_adam}
         saved = {**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]}
         step_a_copy(saved, self.params)
         self.optimizer.load_state_dict(saved)

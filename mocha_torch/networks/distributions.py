@@ -26,11 +26,11 @@ def loc_scale(out: Tensor) -> tuple[Tensor, Tensor]:
     return loc, F.softplus(raw_scale) + MIN_SCALE
 
 
-def sample(loc: Tensor, scale: Tensor, generator: torch.Generator | None = None, noise: Tensor | None = None) -> Tensor:
+def sample(loc: Tensor, scale: Tensor, noise: Tensor | None = None) -> Tensor:
     """Draw the pre-tanh sample ``u ~ N(loc, scale)``; the action is ``tanh(u)``. ``noise``: a
-    standard normal draw of ``loc``'s shape made ahead (from ``generator``, in the same order)."""
+    standard normal draw of ``loc``'s shape made ahead (else drawn from torch's default generator)."""
     if noise is None:
-        noise = torch.randn(loc.shape, dtype=loc.dtype, device=loc.device, generator=generator)
+        noise = torch.randn_like(loc)
     return loc + scale * noise
 
 

@@ -251,7 +251,8 @@ class Trainer:
         load_seed_states(self.policy.normalizer, [state["normalizer"] for state in states])
         for run, state in zip(self.runs, states):
             run.logger.load_state_dict(state["logger"])
-        self.contexts = self._epoch_contexts(self.iteration // self.cfg.epoch_iterations)  # redrawn anyway at a boundary
+        epoch = self.iteration // self.cfg.epoch_iterations
+        self.contexts = self._epoch_contexts(epoch)  # redrawn anyway at a boundary
         self.collector.obs = self.env.load_state_dict(_to(stacked_worlds(env_states), self.device))
         self.collector.episode_return.copy_(torch.cat([dist.slice_worlds(state["episode_return"]) for state in states]))
         if not same_ranks:
@@ -270,7 +271,8 @@ class Trainer:
         configs = [saved_config(state["config"], overrides=overrides) for state in states]
         for run, cfg in zip(runs, configs):
             if several and run.path != root.seed_dir(cfg.seed).path:
-                raise ValueError(f"{run.path} holds the run of seed {cfg.seed}; rename it {root.seed_dir(cfg.seed).path}")
+                raise ValueError(f"{run.path} holds the run of seed {cfg.seed}; rename it "
+                                 f"{root.seed_dir(cfg.seed).path}")
         check_together(configs, str(run_dir))
         trainer = cls(configs[0], run_dir, env=env, dist=dist, seeds=[cfg.seed for cfg in configs] if several else None)
         try:  # a damaged entry fails here, before any training
