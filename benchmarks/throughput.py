@@ -34,6 +34,7 @@ is these two), five RK4 steps of four stages each for the ant.
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import shlex
 import statistics
@@ -192,7 +193,6 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
     process, the physics alone at S x `worlds` worlds (each S's ceiling; `physics`: `measure`'s
     arguments but the world count) and the ratio to it, and peak memory. Out of GPU memory ends the
     counts: `seeds_ARCH[_VARIANT]_largest` is the largest S that fit."""
-    import gc
     import tempfile
 
     from mocha_torch.runner.trainer import Trainer
@@ -213,6 +213,7 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
                     times.append(out["collect_s"] + out["learn_s"])
                 memory = peak_memory_gib(device)
                 del trainer, out
+            release(device)
             ceiling = measure(robot, count * cfg.num_worlds, device, **physics)["physics_steps_per_s"]
         except RuntimeError as e:  # torch.cuda.OutOfMemoryError is one; Warp's allocator raises RuntimeError
             if "out of memory" not in str(e).lower():
@@ -221,9 +222,7 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
                   f"{row[f'seeds_{tag}_largest']} seed(s) fit", flush=True)
             break
         finally:
-            gc.collect()
-            if device.type == "cuda":
-                torch.cuda.empty_cache()
+            release(device)
         rate = count * cfg.steps_per_iteration / statistics.median(times)
         key = f"seeds{count}_{tag}"
         row |= {f"{key}_steps_per_s": rate, f"{key}_ratio": rate / row.get(f"seeds1_{tag}_steps_per_s", rate),
@@ -233,6 +232,13 @@ def measure_seeds(robot: str, worlds: int, device: torch.device, repeats: int, p
               f"all, {row[f'{key}_ratio']:.2f}x one seed, {rate / ceiling:.3f} of the physics alone at "
               f"{count * cfg.num_worlds} worlds ({ceiling:.3e}/s), memory {memory:.1f} GiB", flush=True)
     return row
+
+
+def release(device: torch.device) -> None:
+    """Free what a measurement left: Python's reference cycles, then torch's cached GPU blocks."""
+    gc.collect()
+    if device.type == "cuda":
+        torch.cuda.empty_cache()
 
 
 def describe(device: torch.device) -> dict:
