@@ -16,7 +16,7 @@ from envs import get_robot
 from mocha_torch.algorithm import MOPPO
 from mocha_torch.algorithm.sampling import context_grid, sample_designs, sample_tradeoffs
 from mocha_torch.networks import param_count
-from mocha_torch.networks.stacked import load_seed_states, seed_state
+from mocha_torch.networks.stacked import seed_state
 from mocha_torch.policy import ContextPolicy
 from mocha_torch.run_dir import RunDir
 from mocha_torch.runner.checkpoint import damaged, load_checkpoints, save_checkpoints
@@ -26,8 +26,9 @@ from mocha_torch.runner.migrations import saved_config
 from mocha_torch.runner.rollout import RolloutCollector
 from mocha_torch.runner.run import DIMS, build_networks, build_seed_networks
 from mocha_torch.runner.run_lock import training_lock
-from mocha_torch.runner.seeds import check_seeds, check_together, seed_runs, seed_worlds, stacked_worlds
+from mocha_torch.runner.seeds import check_seeds, check_together, seed_runs
 from mocha_torch.runner.stopping import StopRequest
+from mocha_torch.runner.training_state import restore, seed_states
 
 
 def epoch_grid(cfg: TrainConfig, n_obj: int, design_dim: int, epoch: int, device) -> tuple[torch.Tensor, torch.Tensor]:
@@ -194,26 +195,8 @@ class Trainer:
 
     # --- checkpoints -----------------------------------------------------------------------
     def state_dicts(self) -> list[dict[str, Any]]:
-        """Each seed's training state as its lone run's checkpoint holds it, in the single-process
-        world layout `[N, ...]`, whatever the number of ranks (a collective under several ranks: every
-        rank must call it). The generators under `ppo` and `env` are rank 0's; `rank_generators`
-        holds every rank's."""
-        env, dist, S = self.env, self.dist, len(self.runs)
-        ppo_states, env_state = self.ppo.state_dicts(), env.state_dict()
-        episode_return = self.collector.episode_return.unflatten(0, (S, -1))
-        states = []
-        for s, run in enumerate(self.runs):
-            env_s = seed_worlds(env_state, s, S)
-            state = {"config": run.cfg.to_dict(), "dims": self.dims, "iteration": self.iteration,
-                     "env_steps": self.env_steps, "ppo": ppo_states[s],
-                     "normalizer": seed_state(self.policy.normalizer, s), "env": dist.gather_worlds(env_s),
-                     "episode_return": dist.gather_worlds(episode_return[s].clone()),
-                     "logger": run.logger.state_dict(), "world_size": dist.world_size}
-            if dist.enabled:
-                state["rank_generators"] = {"ppo": dist.all_gather(ppo_states[s]["generator"]),
-                                            "env": dist.all_gather(env_s["generator"])}
-            states.append(state)
-        return states
+        """Each seed's training state as its lone run's checkpoint holds it (`training_state.seed_states`)."""
+        return seed_states(self)
 
     def save(self, kept: bool = False) -> None:
         """Write each seed's checkpoint (`kept`: its copy kept for this iteration). Under several ranks
@@ -227,36 +210,8 @@ class Trainer:
         self.dist.barrier()
 
     def load_state_dicts(self, states: Sequence[dict[str, Any]]) -> None:
-        """Restore `state_dicts()`, one state per seed; each rank takes its share of the worlds. With
-        the number of ranks that wrote them, the resume is exact; with another, every rank's random
-        streams are reseeded from (seed, rank, iteration)."""
-        dist = self.dist
-        if len(states) != len(self.runs):
-            raise ValueError(f"{len(states)} checkpoints for {len(self.runs)} seeds")
-        self.iteration, self.env_steps = states[0]["iteration"], states[0]["env_steps"]
-        written_by = {_world_size(state) for state in states}
-        if len(written_by) > 1:
-            raise ValueError(f"the seeds' checkpoints were written by {sorted(written_by)} processes")
-        written_by = written_by.pop()
-        same_ranks = written_by == dist.world_size
-        ppo_states, env_states = [], []
-        for state in states:
-            ppo_state, env_state = dict(state["ppo"]), dist.slice_worlds(state["env"])
-            if same_ranks and dist.enabled:
-                ppo_state["generator"] = state["rank_generators"]["ppo"][dist.rank]
-                env_state = {**env_state, "generator": state["rank_generators"]["env"][dist.rank]}
-            ppo_states.append(_to(ppo_state, self.device))
-            env_states.append(env_state)
-        self.ppo.load_state_dicts(ppo_states)
-        load_seed_states(self.policy.normalizer, [state["normalizer"] for state in states])
-        for run, state in zip(self.runs, states):
-            run.logger.load_state_dict(state["logger"])
-        epoch = self.iteration // self.cfg.epoch_iterations
-        self.contexts = self._epoch_contexts(epoch)  # redrawn anyway at a boundary
-        self.collector.obs = self.env.load_state_dict(_to(stacked_worlds(env_states), self.device))
-        self.collector.episode_return.copy_(torch.cat([dist.slice_worlds(state["episode_return"]) for state in states]))
-        if not same_ranks:
-            _reseed(self, written_by)
+        """Restore `state_dicts()`, one state per seed (`training_state.restore`)."""
+        restore(self, states)
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict[str, Any] | None = None, env=None,
@@ -311,37 +266,6 @@ def timed(work: Callable[[], Any], device: torch.device) -> tuple[Any, float]:
     return out, time.perf_counter() - start
 
 
-def _world_size(state: dict[str, Any]) -> int:
-    """The number of processes that wrote a checkpoint (checkpoints of one process may lack it)."""
-    written_by = state.get("world_size", 1)
-    if isinstance(written_by, bool) or not isinstance(written_by, int) or written_by < 1:
-        raise ValueError(f"world_size is {type(written_by).__name__} {written_by!r:.40}, not a number of processes")
-    return written_by
-
-
-def _reseed(trainer: Trainer, written_by: int) -> None:
-    """Every rank's random streams of every seed from (seed, rank, iteration), for a checkpoint of
-    another number of ranks."""
-    dist = trainer.dist
-    for run, ppo_generator, env_generator in zip(trainer.runs, trainer.ppo.generators, trainer.env.generators):
-        seed = rank_seed(run.cfg.seed, dist.rank, trainer.iteration)
-        ppo_generator.manual_seed(seed)
-        env_generator.manual_seed(seed)
-    if dist.is_main:
-        print(f"the checkpoint was written by {written_by} process(es), this run has {dist.world_size}: "
-              f"action-noise and reset-noise streams reseeded from (seed, rank, iteration {trainer.iteration}); "
-              f"the run continues, not bit-identically", flush=True)
-
-
 def _sync(device: torch.device) -> None:
     if device.type == "cuda":
         torch.cuda.synchronize(device)
-
-
-def _to(tree, device):
-    """Move the tensors of a nested dict to `device` (generator states stay on the CPU)."""
-    if isinstance(tree, dict):
-        return {k: v if k in ("generator", "generators") else _to(v, device) for k, v in tree.items()}
-    if isinstance(tree, list):
-        return [_to(v, device) for v in tree]
-    return tree.to(device) if isinstance(tree, torch.Tensor) else tree
