@@ -105,3 +105,17 @@ def check_designs(d: Tensor, design_dim: int | None = None) -> None:
             f"designs lie outside [0, 1] (range {float(d.min()):.3g}..{float(d.max()):.3g}); "
             "designs are normalised coordinates: rescale them to the unit box or d.clamp(0, 1)"
         )
+
+
+def check_tensor(value, name: str, expected: tuple[int, ...], dims: str, device: torch.device, fix: str) -> None:
+    """Raise unless `value` is a finite real tensor of shape `expected` on `device`; `fix` says what to do."""
+    if not isinstance(value, Tensor):
+        raise TypeError(f"{name} must be a torch.Tensor of shape {expected}; got {type(value).__name__}.")
+    if tuple(value.shape) != expected:
+        raise ValueError(f"{name} must have shape {expected} {dims}; got {tuple(value.shape)}.")
+    if value.device != device:
+        raise ValueError(f"{name} are on {value.device} but the env is on {device}; move them with .to('{device}').")
+    if value.is_complex():
+        raise TypeError(f"{name} must be real numbers; got {value.dtype}.")
+    if not bool(torch.isfinite(value).all()):
+        raise ValueError(f"{name} contain NaN or inf; {fix}.")

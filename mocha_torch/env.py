@@ -10,7 +10,7 @@ import torch
 
 from envs import get_robot
 from envs.parametric import ParametricRobot, StepContext
-from mocha_torch.checks import as_float_tensor
+from mocha_torch.checks import as_float_tensor, check_tensor
 from mocha_torch.sim.design_fields import compile_designs
 from mocha_torch.sim.simulator import BatchedSimulator
 from mocha_torch.streams import seed_draws
@@ -52,14 +52,7 @@ class MochaEnv:
 
     def __init__(self, robot: ParametricRobot, num_worlds: int, device: str | torch.device = "cpu",
                  seed: int | Sequence[int] = 0, sim: SimConfig | None = None):
-        seeds = list(seed) if isinstance(seed, (list, tuple, range)) else [seed]
-        for s in seeds:
-            if not isinstance(s, int) or isinstance(s, bool) or not -(2**63) <= s < 2**64:
-                raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {s!r}.")
-        if not seeds:
-            raise ValueError("seed must be an integer or a non-empty sequence of them (one per block of worlds).")
-        if len(seeds) > 1 and num_worlds % len(seeds):
-            raise ValueError(f"{len(seeds)} seeds cannot split {num_worlds} worlds into equal blocks.")
+        seeds = _seed_list(seed, num_worlds)
         if sim is not None and not isinstance(sim, SimConfig):
             raise TypeError(f"sim must be a SimConfig or None, got {type(sim).__name__}.")
         self.robot = robot
@@ -67,15 +60,12 @@ class MochaEnv:
         self.cfg = sim or SimConfig()
         self.sim = BatchedSimulator(robot, num_worlds, self.device, self.cfg.nconmax, self.cfg.njmax)
         self.num_worlds = num_worlds
+        self.design_dim, self.action_dim = robot.design_dim, self.sim.nu
+        self.obs_dim = self.sim.nq - robot.root.unobserved + self.sim.nv
+        self.objective_names, self.n_obj = robot.objective_names, robot.n_obj
         self.generators = [torch.Generator(device=self.device).manual_seed(s) for s in seeds]
         n, nq = num_worlds, self.sim.nq
-        # Joint noise is uniform over [-noise, noise] about the start angle within the joint's
-        # range, so no world starts exactly on a limit (a knife edge where float32 and float64 disagree).
-        start = np.array([link.joint.start for link in robot.links])
-        low, high = (torch.as_tensor(self.sim.base_model.jnt_range[len(robot.root.joint_types):, i] - start,
-                                     dtype=torch.float32, device=self.device) for i in (0, 1))
-        self.noise_low = torch.clamp(low, min=-robot.joint_noise)
-        self.noise_high = torch.clamp(high, max=robot.joint_noise)
+        self.noise_low, self.noise_high = _noise_bounds(robot, self.sim.base_model.jnt_range, self.device)
         self.episode_step = torch.zeros(n, dtype=torch.long, device=self.device)
         self.designs = torch.zeros(n, robot.design_dim, device=self.device)
         self.start_qpos = torch.zeros(n, nq, device=self.device)
@@ -88,27 +78,7 @@ class MochaEnv:
         self._after_physics = (torch.compile(self._after_physics, fullgraph=True) if self.cfg.compile_step
                                else self._after_physics)
 
-    # --- sizes -----------------------------------------------------------------------------
-    @property
-    def design_dim(self) -> int:
-        return self.robot.design_dim
-
-    @property
-    def obs_dim(self) -> int:
-        return self.sim.nq - self.robot.root.unobserved + self.sim.nv
-
-    @property
-    def action_dim(self) -> int:
-        return self.sim.nu
-
-    @property
-    def objective_names(self) -> tuple[str, ...]:
-        return self.robot.objective_names
-
-    @property
-    def n_obj(self) -> int:
-        return self.robot.n_obj
-
+    # --- state ---------------------------------------------------------------------------
     @property
     def qpos(self) -> torch.Tensor:
         return self.sim.qpos
@@ -146,7 +116,8 @@ class MochaEnv:
         `[N, nq - root nq]` of the start's joint noise, one per link joint (default: from this env's
         generator)."""
         if noise is not None:
-            self._check_tensor(noise, "noise", self.reset_noise_shape, self._noise_dims, "draw it uniformly in [0, 1)")
+            check_tensor(noise, "noise", self.reset_noise_shape, self._noise_dims, self.device,
+                         "draw it uniformly in [0, 1)")
         self._reset_worlds(torch.ones(self.num_worlds, dtype=torch.bool, device=self.device), noise)
         self.sim.overflow.zero_()
         return self.observe()
@@ -215,7 +186,11 @@ class MochaEnv:
         """Apply `actions [N, action_dim]` in [-1, 1] for one control step; `reset_noise`, if
         given, is this step's `reset_noise()` drawn ahead."""
         if self.cfg.check_inputs:
-            self._check_inputs(actions, reset_noise)
+            check_tensor(actions, "actions", (self.num_worlds, self.action_dim), "(num_worlds, action_dim)",
+                         self.device, "check the policy's outputs (observation normaliser, exploding weights)")
+            if reset_noise is not None:
+                check_tensor(reset_noise, "reset_noise", self.reset_noise_shape, self._noise_dims, self.device,
+                             "draw it with env.reset_noise()")
         # drawn first, which keeps the generator's order: the physics draws nothing
         reset_noise = self.reset_noise() if reset_noise is None else reset_noise
         action = self.robot.action_transform(actions)
@@ -249,24 +224,26 @@ class MochaEnv:
         """Raise if any world dropped contacts or constraints (one host sync; call once per rollout)."""
         self.sim.check_overflow()
 
-    def _check_inputs(self, actions: torch.Tensor, reset_noise: torch.Tensor | None) -> None:
-        self._check_tensor(actions, "actions", (self.num_worlds, self.action_dim), "(num_worlds, action_dim)",
-                           "check the policy's outputs (observation normaliser, exploding weights)")
-        if reset_noise is not None:
-            self._check_tensor(reset_noise, "reset_noise", self.reset_noise_shape, self._noise_dims,
-                               "draw it with env.reset_noise()")
+def _noise_bounds(robot: ParametricRobot, jnt_range: np.ndarray, device) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each link joint's start noise bounds: [-noise, noise] about the start angle within the joint's
+    range, so no world starts exactly on a limit (a knife edge where float32 and float64 disagree)."""
+    start = np.array([link.joint.start for link in robot.links])
+    low, high = (torch.as_tensor(jnt_range[len(robot.root.joint_types):, i] - start, dtype=torch.float32,
+                                 device=device) for i in (0, 1))
+    return torch.clamp(low, min=-robot.joint_noise), torch.clamp(high, max=robot.joint_noise)
 
-    def _check_tensor(self, value, name: str, expected: tuple[int, ...], dims: str, fix: str) -> None:
-        if not isinstance(value, torch.Tensor):
-            raise TypeError(f"{name} must be a torch.Tensor of shape {expected}; got {type(value).__name__}.")
-        if tuple(value.shape) != expected:
-            raise ValueError(f"{name} must have shape {expected} {dims}; got {tuple(value.shape)}.")
-        if value.device != self.device:
-            raise ValueError(f"{name} are on {value.device} but the env is on {self.device}; move them with .to('{self.device}').")
-        if value.is_complex():
-            raise TypeError(f"{name} must be real numbers; got {value.dtype}.")
-        if not bool(torch.isfinite(value).all()):
-            raise ValueError(f"{name} contain NaN or inf; {fix}.")
+
+def _seed_list(seed: int | Sequence[int], num_worlds: int) -> list[int]:
+    """The seeds of an env's blocks of worlds: one seed, or a sequence that splits the worlds evenly."""
+    seeds = list(seed) if isinstance(seed, (list, tuple, range)) else [seed]
+    for s in seeds:
+        if not isinstance(s, int) or isinstance(s, bool) or not -(2**63) <= s < 2**64:
+            raise ValueError(f"seed must be an integer in [-2**63, 2**64) (a torch generator's seed), got {s!r}.")
+    if not seeds:
+        raise ValueError("seed must be an integer or a non-empty sequence of them (one per block of worlds).")
+    if len(seeds) > 1 and num_worlds % len(seeds):
+        raise ValueError(f"{len(seeds)} seeds cannot split {num_worlds} worlds into equal blocks.")
+    return seeds
 
 
 def resolve_device(device: str | torch.device) -> torch.device:
