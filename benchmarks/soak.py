@@ -1,7 +1,8 @@
 """Soak test of the real environments: a long run at the edges of the design space.
 
-Alternates the robots (cheetah, walker) every cycle; each cycle gives every world a new design
-(half of them corners of {0,1}^6, the rest uniform in [0,1]^6), resets, and steps `--reset-every`
+Alternates the robots (`--robots`, default cheetah and walker; any robot, the ant's 8-dimensional
+design included) every cycle; each cycle gives every world a new design (half of them corners of
+{0,1}^D, the rest uniform in [0,1]^D), resets, and steps `--reset-every`
 control steps with full-magnitude actions (uniform in [-1,1], bang-bang with random switching
 times, saturated at +-1, or flipping sign every step, a quarter of the worlds each). Every
 `--check-every` steps it reads back: non-finite observations, rewards and final observations,
@@ -171,11 +172,11 @@ def main(argv: list[str] | None = None) -> int:
     generator = torch.Generator().manual_seed(args.seed)
     action_gen = torch.Generator(device=args.device).manual_seed(args.seed + 1)
     actions = {name: Actions(args.worlds, env.action_dim, action_gen, env.device) for name, env in envs.items()}
-    corners = corner_designs(envs[robots[0]].design_dim)
+    corners = {name: corner_designs(env.design_dim) for name, env in envs.items()}
     tallies = {name: Tally() for name in robots}
     print(f"soak: {args.minutes:g} min on {args.device}, {args.worlds} worlds per robot ({', '.join(robots)}, "
           f"alternating), set_designs + reset every {args.reset_every} steps, checks every {args.check_every} steps; "
-          f"designs: corners of {{0,1}}^6 and uniform; actions: {', '.join(ACTION_MODES)}", flush=True)
+          f"designs: corners of {{0,1}}^D and uniform; actions: {', '.join(ACTION_MODES)}", flush=True)
     t_start = time.perf_counter()
     deadline = t_start + 60 * args.minutes
     rss_warm = rss_max = 0.0
@@ -183,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
     last_print = t_start
     for cycle in itertools.count():
         name = robots[cycle % len(robots)]
-        designs = cycle_designs(cycle // len(robots), args.worlds, corners, generator)
+        designs = cycle_designs(cycle // len(robots), args.worlds, corners[name], generator)
         run_cycle(envs[name], tallies[name], designs, actions[name], args.reset_every, args.check_every)
         current, peak = rss_mib()
         rss_max = max(rss_max, peak)

@@ -259,7 +259,7 @@ def main() -> None:
     parser.add_argument("--stages", default="env,train", help="comma-separated: env (a, b), train (c, d), "
                         "seeds (several seeds trained as one batch)")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
-    parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: fp32, "
+    parser.add_argument("--variants", default="fp32", help="comma-separated training configurations: "
                         f"{', '.join(VARIANTS)} (see above; from graphs on, a GPU only)")
     parser.add_argument("--archs", default="mdh,mlp", help="comma-separated architectures of the training "
                         "stages: mdh, mlp (the MDMLP's iterations take seconds each)")

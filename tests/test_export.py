@@ -223,3 +223,25 @@ def test_a_policy_onnx_that_differs_from_the_run_is_refused_and_nothing_is_writt
     with pytest.raises(RuntimeError, match=r"policy.onnx's actions differ from mocha-torch's .* nothing was written"):
         bundle_module.export_bundle(mt.load_run(tiny_run_dir), [0.2, 0.3, 0.5], DESIGN, tmp_path / "b", 1, 0, 2)
     assert not (tmp_path / "b").exists() or not any((tmp_path / "b").iterdir())
+
+
+def test_a_write_that_fails_midway_leaves_no_file_behind(tiny_run_dir, tmp_path, monkeypatch):
+    """A full disk on the bundle's second file: the error names that file, and the folder holds
+    neither a bundle file nor a temporary one."""
+    import errno
+
+    import mocha_torch.export.bundle as bundle_module
+
+    written = []
+
+    def full_disk_after_one(path, data):
+        if written:
+            raise OSError(errno.ENOSPC, "No space left on device", str(path))
+        written.append(path)
+        Path(path).write_bytes(data)
+
+    monkeypatch.setattr(bundle_module, "write_bytes", full_disk_after_one)
+    with pytest.raises(OSError, match="No space left on device") as info:
+        bundle_module.export_bundle(mt.load_run(tiny_run_dir), [0.2, 0.3, 0.5], DESIGN, tmp_path / "b", 1, 0, 2)
+    assert info.value.filename == str(tmp_path / "b" / ".policy.onnx.partial")
+    assert written and not any((tmp_path / "b").iterdir())

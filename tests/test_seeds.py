@@ -141,7 +141,7 @@ def test_the_cli_trains_resumes_and_evaluates_seeds_as_lone_runs(tmp_path):
     directory loads, searches and exports as a lone run's."""
     options = [*TINY_OPTIONS, "--eval-every", "1", "--eval-steps", "10", "--steps", str(2 * TINY_STEPS)]
     main(["train", "cheetah", *options, "--seeds", "0", "1", "--run-dir", str(tmp_path / "group")])
-    main(["train", "cheetah", *options, "--seed", "1", "--run-dir", str(tmp_path / "alone")])
+    alone = quiet(["train", "cheetah", *options, "--seed", "1", "--run-dir", str(tmp_path / "alone")])
     rows = history(tmp_path / "group" / "seed1")
     assert rows == history(tmp_path / "alone")
     assert any("eval/hypervolume" in row for row in rows)
@@ -150,6 +150,9 @@ def test_the_cli_trains_resumes_and_evaluates_seeds_as_lone_runs(tmp_path):
     for seed in (0, 1):
         assert f"resuming {tmp_path / 'group' / f'seed{seed}'} at iteration 2" in out
         assert history(tmp_path / "group" / f"seed{seed}")[-1]["iteration"] == 3
+    startup = [line for printed in (out, alone) for line in printed.splitlines() if line.startswith("mdh on cheetah")]
+    assert len(startup) == 2 and "2 seeds (0, 1) as one batch, 2 x 16 worlds" in startup[0], startup
+    assert "seeds" not in startup[1] and ": 16 worlds" in startup[1]
     seed1 = tmp_path / "group" / "seed1"
     run = load_run(seed1)
     assert run.iteration == 3 and run.config.seed == 1 and run.policy.seeds is None

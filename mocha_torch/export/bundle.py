@@ -99,8 +99,14 @@ def export_bundle(run: TrainedPolicy, tradeoff, design, folder: str | Path, tria
     contents = {"robot.xml": mjcf.encode(), "policy.onnx": model_bytes,
                 "bundle.json": (json.dumps(bundle, indent=2) + "\n").encode()}
     folder.mkdir(parents=True, exist_ok=True)
-    for name, data in contents.items():  # whole files or none: each is renamed into place once written
-        write_bytes(folder / f".{name}.partial", data)
-    for name in contents:
-        os.replace(folder / f".{name}.partial", folder / name)
+    partial = {name: folder / f".{name}.partial" for name in contents}
+    try:  # whole files or none: each is renamed into place once all are written
+        for name, data in contents.items():
+            write_bytes(partial[name], data)
+    except BaseException:
+        for path in partial.values():
+            path.unlink(missing_ok=True)
+        raise
+    for name, path in partial.items():
+        os.replace(path, folder / name)
     return bundle

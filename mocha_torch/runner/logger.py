@@ -60,6 +60,7 @@ class TrainLogger:
         self._t_last = None
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
         self.progress = cfg.progress  # a progress bar (off for all but the first of stacked seeds)
+        self.announces: tuple[int, ...] = (cfg.seed,)  # the seeds its start-up line names (none for later stacked seeds)
 
     def start(self, iteration: int, env_steps: int, device, ranks: int, param_counts: dict[str, int]) -> None:
         """Open the writers of a run starting (or resuming) at `iteration`, on `ranks` processes."""
@@ -81,9 +82,13 @@ class TrainLogger:
                                  f"{counts['actor']}|\n|critic parameters|{counts['critic']}|", env_steps)
         per_rank = self.cfg.designs // ranks
         split = f", over {ranks} processes of {per_rank} design{'s' * (per_rank > 1)} each" if ranks > 1 else ""
-        print(f"{self.cfg.arch} on {self.cfg.robot}: {self.cfg.num_worlds} worlds "
-              f"(M={self.cfg.designs} designs x K={self.cfg.tradeoffs} trade-offs x C={self.cfg.trials} trials{split}), "
-              f"actor {counts['actor']:,} / critic {counts['critic']:,} parameters, device {self.cfg.device}", flush=True)
+        S = len(self.announces)
+        seeds = f"{S} seeds ({', '.join(map(str, self.announces))}) as one batch, {S} x " if S > 1 else ""
+        if S:
+            print(f"{self.cfg.arch} on {self.cfg.robot}: {seeds}{self.cfg.num_worlds} worlds "
+                  f"(M={self.cfg.designs} designs x K={self.cfg.tradeoffs} trade-offs x C={self.cfg.trials} trials"
+                  f"{split}), actor {counts['actor']:,} / critic {counts['critic']:,} parameters{' each' * (S > 1)}, "
+                  f"device {self.cfg.device}", flush=True)
         if self.progress:
             note = compile_note(self.cfg.robot, device)
             if note:

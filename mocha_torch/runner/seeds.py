@@ -44,13 +44,15 @@ def seed_runs(cfg: TrainConfig, seeds: Sequence[int] | None, run_dir: RunDir, ob
               fronts: dict[str, Any], is_main: bool) -> list[SeedRun]:
     """The runs of `seeds` under `run_dir` (`RUN/seedN`), or (`seeds` None) the one run of
     `cfg.seed` in `run_dir` itself. `fronts`: `TrainingFronts`' arguments but the config. Only the
-    first run shows a progress bar: the seeds advance together."""
-    runs = []
-    for i, seed in enumerate([cfg.seed] if seeds is None else seeds):
+    first run prints the start-up line, for all seeds, and shows a progress bar: the seeds advance
+    together."""
+    runs, together = [], tuple([cfg.seed] if seeds is None else seeds)
+    for i, seed in enumerate(together):
         seed_cfg = dataclasses.replace(cfg, seed=seed)
         folder = run_dir if seeds is None else RunDir(run_dir.seed_dir(seed).path, run_dir.robot)
         logger = TrainLogger(folder, seed_cfg, objective_names, enabled=is_main)
         logger.progress = logger.progress and i == 0
+        logger.announces = together if i == 0 else ()
         runs.append(SeedRun(seed_cfg, folder, logger, TrainingFronts(seed_cfg, **fronts)))
     return runs
 
