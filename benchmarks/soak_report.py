@@ -23,6 +23,7 @@ import math
 import statistics
 import sys
 from pathlib import Path
+from typing import Sequence
 
 import torch
 
@@ -37,12 +38,22 @@ def training_rows(run: Path) -> list[dict]:
     return RunDir(run).history().iterations
 
 
-def processes(rows: list[dict]) -> list[list[dict]]:
+def run_processes(run: Path) -> list[list[dict]]:
+    """A run's training rows, one list per process that trained it."""
+    return processes(training_rows(run), [row["iteration"] for row in RunDir(run).system_rows()])
+
+
+def processes(rows: list[dict], starts: Sequence[int] = ()) -> list[list[dict]]:
     """The training rows split where a process started: a row whose iteration does not follow the
-    previous row's (a resume from an earlier checkpoint repeats iterations)."""
+    previous row's (a resume from an earlier checkpoint repeats iterations), or, for each later
+    start that system.jsonl records (`starts`, the iteration each process began from), the last
+    row of the iteration after it (a kill just after a checkpoint repeats none; rows are appended
+    in time order, so a repeated iteration's last row is the resumed process's)."""
+    last_row = {row["iteration"]: i for i, row in enumerate(rows)}
+    splits = {last_row[start + 1] for start in starts[1:] if start + 1 in last_row}
     parts: list[list[dict]] = []
-    for row in rows:
-        if not parts or row["iteration"] != parts[-1][-1]["iteration"] + 1:
+    for i, row in enumerate(rows):
+        if not parts or row["iteration"] != parts[-1][-1]["iteration"] + 1 or i in splits:
             parts.append([])
         parts[-1].append(row)
     return parts
@@ -85,7 +96,7 @@ def run_figures(run: Path, growth_mib: float) -> dict:
             "diverged_worlds": sum(r.get("health/diverged_worlds", 0) for r in rows),
             "processes": [memory_figures(part, growth_mib) | {"from_iteration": part[0]["iteration"] - 1,
                                                                "to_iteration": part[-1]["iteration"]}
-                          for part in processes(rows)],
+                          for part in run_processes(run)],
             "checkpoints": checkpoint_figures(run)}
 
 
@@ -99,7 +110,7 @@ def running_mean(rows: list[dict], window: int = 10) -> dict[int, float]:
 def kill_figures(killed: Path, siblings: list[Path], checkpoint_every: int) -> dict:
     """Where the killed run's second process started, whether that is a checkpoint's iteration, the
     iterations trained twice, and the share of later iterations within the siblings' spread."""
-    parts = processes(training_rows(killed))
+    parts = run_processes(killed)
     if len(parts) < 2:
         raise ValueError(f"{killed} was trained by one process: it was not killed and resumed")
     resumed_at = parts[1][0]["iteration"] - 1

@@ -22,6 +22,9 @@ def test_processes_and_running_mean_by_hand():
     rows = [{"iteration": i, "charts/scalarised_return": r} for i, r in
             ((1, 1.0), (2, float("nan")), (3, 3.0), (2, 5.0), (3, 7.0))]
     assert [[r["iteration"] for r in part] for part in soak_report.processes(rows)] == [[1, 2, 3], [2, 3]]
+    assert [[r["iteration"] for r in part] for part in soak_report.processes(rows, [0, 1])] == [[1, 2, 3], [2, 3]]
+    followed = [{"iteration": i} for i in range(1, 7)]  # killed just after the checkpoint of iteration 3
+    assert [[r["iteration"] for r in part] for part in soak_report.processes(followed, [0, 3])] == [[1, 2, 3], [4, 5, 6]]
     assert soak_report.running_mean(rows[:3], window=2) == {1: 1.0, 3: 2.0}  # iteration 2 ended no episode
     curve, others = {1: 0.5, 2: 3.0, 3: 1.0, 4: 9.0}, [{1: 0.0, 2: 1.0, 3: 1.0}, {1: 1.0, 2: 2.0, 3: 2.0}]
     assert soak_report.within_spread(curve, others) == (3, 2 / 3)  # iteration 2 above both; 4 not shared
