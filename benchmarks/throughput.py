@@ -309,6 +309,12 @@ def main() -> None:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)
     print(json.dumps(result["system"]))
+    if stages & {"env", "train"}:  # the seeds stage printed its own lines
+        print_table(rows, variants)
+
+
+def print_table(rows: list[dict], variants: list[str]) -> None:
+    """The env and training stages' figures, a line per robot and world count."""
     columns = [("(a) physics/s", "physics_steps_per_s"), ("(b) env/s", "env_steps_per_s"),
                ("(c) rollout/s", "rollout_steps_per_s"), ("(d) MDH/s", "train_mdh_steps_per_s"),
                ("(d) MDMLP/s", "train_mlp_steps_per_s")]
