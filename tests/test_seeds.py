@@ -153,6 +153,8 @@ def test_the_cli_trains_resumes_and_evaluates_seeds_as_lone_runs(tmp_path):
     startup = [line for printed in (out, alone) for line in printed.splitlines() if line.startswith("mdh on cheetah")]
     assert len(startup) == 2 and "2 seeds (0, 1) as one batch, 2 x 16 worlds" in startup[0], startup
     assert "seeds" not in startup[1] and ": 16 worlds" in startup[1]
+    assert all(f"seed {seed} iteration 3: eval hypervolume" in out for seed in (0, 1))
+    assert "\niteration 2: eval hypervolume" in alone and "seed 1 iteration" not in alone
     seed1 = tmp_path / "group" / "seed1"
     run = load_run(seed1)
     assert run.iteration == 3 and run.config.seed == 1 and run.policy.seeds is None

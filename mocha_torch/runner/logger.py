@@ -61,6 +61,7 @@ class TrainLogger:
         self.last_return = float("nan")  # scalarised return of the latest finished episodes
         self.progress = cfg.progress  # a progress bar (off for all but the first of stacked seeds)
         self.announces: tuple[int, ...] = (cfg.seed,)  # the seeds its start-up line names (none for later stacked seeds)
+        self.prefix = ""  # what its lines start with: "seed N " where seeds are stacked
 
     def start(self, iteration: int, env_steps: int, device, ranks: int, param_counts: dict[str, int]) -> None:
         """Open the writers of a run starting (or resuming) at `iteration`, on `ranks` processes."""
@@ -161,9 +162,11 @@ class TrainLogger:
         self.run_dir.append_history({"iteration": iteration, "env_steps": step,
                                      f"{kind}/hypervolume": result["hypervolume"], f"{kind}/spacing": result["spacing"],
                                      "charts/wall_s": self.wall_s})
-        message = (f"iteration {iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
+        from tqdm import tqdm
+
+        # above the first seed's bar, whichever seed writes
+        tqdm.write(f"{self.prefix}iteration {iteration}: {kind} hypervolume {result['hypervolume']:.4g}, "
                    f"spacing {result['spacing']:.4g}")
-        (self.bar.write if self.bar is not None else print)(message)
 
     def _tensorboard(self):
         """Where a TensorBoard write fails (its thread raises at the next call), the error names the folder."""

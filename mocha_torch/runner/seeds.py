@@ -53,6 +53,7 @@ def seed_runs(cfg: TrainConfig, seeds: Sequence[int] | None, run_dir: RunDir, ob
         logger = TrainLogger(folder, seed_cfg, objective_names, enabled=is_main)
         logger.progress = logger.progress and i == 0
         logger.announces = together if i == 0 else ()
+        logger.prefix = f"seed {seed} " if len(together) > 1 else ""
         runs.append(SeedRun(seed_cfg, folder, logger, TrainingFronts(seed_cfg, **fronts)))
     return runs
 
