@@ -1,13 +1,15 @@
 """Where a training iteration's time goes: torch.profiler over one collection and one update.
 
-  python benchmarks/profile_iteration.py [--robot cheetah] [--preset paper] [any train option] [--top 15] [--out DIR]
+  python benchmarks/profile_iteration.py [--robot cheetah] [--preset paper] [--seeds 0 1 2 3] [any train option]
+                                        [--top 15] [--out DIR]
 
 Uses the training configuration of `--preset` (paper on a GPU) with any of `mocha-torch train`'s
 config options over it (the same options, e.g. `--arch mlp`, `--speed.collect-cuda-graph true
 --speed.update-cuda-graph true`). Prints, for the collection and for the PPO update separately, the wall
 time, the summed GPU kernel time (less than the wall time where the GPU waits on the host:
 launches, Python) and the kernels that take the most GPU time. With the CUDA graphs on, the
-captured rollout and update (both captured during the warm-up iterations) are profiled.
+captured rollout and update (both captured during the warm-up iterations) are profiled. `--seeds`
+profiles the iteration of those seeds trained as one batch (`train --seeds`).
 `--out` also writes each phase's full
 table, a Chrome trace and a summary of the trace's kernels (`kernel_summary`: how many of each
 kind, their time, and the time the GPU ran none).
@@ -84,7 +86,8 @@ def profiled(fn, device: torch.device, label: str, top: int, out: Path | None) -
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--robot", default="cheetah", choices=["cheetah", "walker"])
+    parser.add_argument("--robot", default="cheetah", choices=["cheetah", "walker", "hopper", "ant"])
+    parser.add_argument("--seeds", type=int, nargs="+", metavar="S", help="seeds trained as one batch")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
@@ -100,11 +103,13 @@ def main() -> None:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as run_dir:
-        trainer = Trainer(cfg, run_dir)
+        trainer = Trainer(cfg, run_dir, seeds=args.seeds)
         for _ in range(2):
             trainer.train_iteration()  # warm-up: first epoch, kernel loads, allocator
         speed = " ".join(f"{name}={on}" for name, on in dataclasses.asdict(cfg.speed).items())
-        print(f"{args.robot} {cfg.arch} {speed}: {cfg.num_worlds} worlds, {cfg.steps_per_iteration} steps per iteration, "
+        seeds = len(args.seeds or [cfg.seed])
+        print(f"{args.robot} {cfg.arch} {speed}: {seeds} seed(s) x {cfg.num_worlds} worlds, "
+              f"{seeds * cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
         profiled(trainer.collect, device, "collect", args.top, args.out)
         profiled(lambda: trainer.ppo.update(trainer.collector.storage, trainer.contexts), device, "update", args.top, args.out)
