@@ -6,8 +6,8 @@
                                        [--pareto-options "..."] [--generalist-options "..."] [TRAIN OPTIONS]
   python benchmarks/paper_table.py report [--results docs/results] [--doc docs/results.md]
 
-`run` trains each seed with `mocha-torch train` (one process per seed, into WORK_DIR/ROW/seedN:
-the checkpoints stay there), evaluates the final policy on MOCHA's evaluation grid (the training's
+`run` trains the seeds as one batch with `mocha-torch train --seeds` (one process, into
+WORK_DIR/ROW/seeds_S0_S1.../seedN: the checkpoints stay there), evaluates each seed's final policy on MOCHA's evaluation grid (the training's
 `eval_mocha` front: 16 Sobol designs x 16 trade-offs x 4 rollouts, hypervolume at reference 0,
 spacing after min-max normalisation; the paper's table), and, with `--search`, runs `mocha-torch
 pareto` (NSGA-III, both fronts, against random search at the same budget) and `mocha-torch
@@ -16,9 +16,10 @@ generalist` on it, timing each. It writes `RESULTS/<robot>_<arch>_<steps>/seedN/
 in `pareto`'s format), `summary.json` (its hypervolume and spacing, env steps, wall-clock, card,
 versions, the exact command, the searches' figures and seconds) and, when searched,
 `pareto_summary.json`, `pareto_front.json` and `generalist.json`. A seed already saved is refused
-unless `--force`. `--max-minutes` bounds the training of the whole invocation: a seed still
-training then is stopped (SIGTERM: it checkpoints) and saved with the env steps it reached,
-marked `budget_reached: false`. Options not named here go to `mocha-torch train`.
+unless `--force`. `--max-minutes` bounds the training of the whole invocation: the seeds still
+training then are stopped (SIGTERM: they checkpoint) and saved with the env steps they reached,
+marked `budget_reached: false`; the same command later continues them. Stacked seeds share their
+wall-clock (`summary.json`'s `trained_together`). Options not named here go to `mocha-torch train`.
 
 `report` (benchmarks/table_report.py) rebuilds docs/results.md's table and figures from the saved rows.
 """
@@ -58,25 +59,28 @@ def read_steps(text: str) -> int:
     return int(value)
 
 
-def train_seed(args, seed: int, run_dir: Path, train_options: list[str], deadline: float | None) -> bool:
-    """Train one seed in its own process; True if it reached its budget, False if the deadline stopped it."""
-    command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--arch", args.arch, "--seed", str(seed),
-               "--steps", str(args.steps), "--run-dir", str(run_dir), *(["--preset", args.preset] if args.preset else []),
+def train_seeds(args, group: Path, train_options: list[str], deadline: float | None) -> bool:
+    """Train the seeds as one batch in one process; True if they reached their budget, False if the
+    deadline stopped them."""
+    seeds = [str(seed) for seed in args.seeds]
+    command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--arch", args.arch, "--seeds", *seeds,
+               "--steps", str(args.steps), "--run-dir", str(group), *(["--preset", args.preset] if args.preset else []),
                *train_options]
-    if RunDir(run_dir).checkpoint.exists():  # a stretch cut short earlier (or a crash): continue it
-        command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--resume", str(run_dir),
+    if all(RunDir(group / f"seed{seed}").checkpoint.exists() for seed in args.seeds):  # a stretch cut short earlier
+        command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--resume", str(group),
                    "--steps", str(args.steps)]
     print("$", shlex.join(command), flush=True)
     process = subprocess.Popen(command)
     try:
         process.wait(timeout=None if deadline is None else max(1.0, deadline - time.monotonic()))
     except subprocess.TimeoutExpired:
-        print(f"seed {seed}: --max-minutes reached, stopping the run (it checkpoints)", flush=True)
+        print(f"seeds {' '.join(seeds)}: --max-minutes reached, stopping the run (it checkpoints)", flush=True)
         process.send_signal(signal.SIGTERM)
         process.wait()
         return False
     if process.returncode != 0:
-        raise SystemExit(f"error: training seed {seed} failed (exit {process.returncode}); its run is in {run_dir}")
+        raise SystemExit(f"error: training seeds {' '.join(seeds)} failed (exit {process.returncode}); their runs "
+                         f"are in {group}")
     return True
 
 
@@ -145,7 +149,8 @@ def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command:
     history = trimmed_history(RunDir(run_dir))
     train_rows = [r for r in history if ITERATION_KEY in r]
     saved_front = front_file(front)
-    summary = {"robot": args.robot, "arch": args.arch, "seed": seed, "steps_budget": args.steps,
+    summary = {"robot": args.robot, "arch": args.arch, "seed": seed, "trained_together": args.seeds,
+               "steps_budget": args.steps,
                "env_steps": run.env_steps, "iterations": run.iteration, "budget_reached": reached,
                "hypervolume": result["hypervolume"], "spacing": result["spacing"],
                "front_points": len(saved_front["front"]), "final_eval_s": front["eval_s"],
@@ -193,14 +198,12 @@ def cmd_run(args, train_options: list[str], command: list[str]) -> None:
         raise SystemExit(f"error: {', '.join(saved)} already saved; give --force to train them afresh, "
                          f"or choose other --seeds")
     deadline = time.monotonic() + 60 * args.max_minutes if args.max_minutes else None
+    group = args.work_dir / row / f"seeds_{'_'.join(map(str, args.seeds))}"
+    if args.force and saved:
+        shutil.rmtree(group, ignore_errors=True)
+    reached = train_seeds(args, group, train_options, deadline)
     for seed, out in outs.items():
-        if deadline is not None and time.monotonic() >= deadline:
-            print(f"--max-minutes reached: seed {seed} and later not trained", flush=True)
-            break
-        run_dir = args.work_dir / row / f"seed{seed}"
-        if args.force and done(out):
-            shutil.rmtree(run_dir, ignore_errors=True)
-        reached = train_seed(args, seed, run_dir, train_options, deadline)
+        run_dir = group / f"seed{seed}"
         summary = save_seed(args, seed, run_dir, out, reached, command)
         if args.search:
             search_seed(args, run_dir, out, summary)

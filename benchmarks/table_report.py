@@ -39,6 +39,11 @@ class Seed:
     summary: dict
     evaluations: list[dict]  # eval_mocha rows, then the final evaluation: env_steps, wall_s, hypervolume, spacing
 
+    @property
+    def together(self) -> int:
+        """How many seeds trained in its process, sharing its wall-clock (1 in rows saved before stacking)."""
+        return len(self.summary.get("trained_together", [self.summary["seed"]]))
+
     def at(self, key: str, x: float) -> float:
         """The hypervolume of the latest evaluation with `key` (env_steps or wall_s) at or before `x`."""
         before = [r["hypervolume"] for r in self.evaluations if r[key] <= x * (1 + 1e-9)]
@@ -61,7 +66,13 @@ class Row:
 
     @property
     def seconds_per_step(self) -> float:
-        return float(np.mean([s.summary["wall_s"] / s.summary["env_steps"] for s in self.seeds]))
+        """Training wall-clock per env step of one seed, stacked seeds sharing theirs."""
+        return float(np.mean([s.summary["wall_s"] / s.summary["env_steps"] / s.together for s in self.seeds]))
+
+    @property
+    def seed_count(self) -> str:
+        most = max(s.together for s in self.seeds)
+        return f"{len(self.seeds)}" + (f" (up to {most} stacked)" if most > 1 else "")
 
 
 def read_seed(path: Path) -> Seed:
@@ -139,7 +150,7 @@ def markdown(header: list[str], rows: list[list[str]]) -> list[str]:
 def table(rows: list[Row]) -> list[str]:
     def cells(row: Row) -> list[str]:
         hv, sp, secs = PAPER[row.robot, row.arch]
-        return [row.robot, NETWORK[row.arch], budget(row), str(len(row.seeds)), with_ci(row.values("hypervolume")),
+        return [row.robot, NETWORK[row.arch], budget(row), row.seed_count, with_ci(row.values("hypervolume")),
                 f"{hv:.4g}", with_ci(row.values("spacing"), 3), f"{sp:.4g}", hours(float(np.mean(row.values("wall_s")))),
                 hours(secs), ", ".join(sorted({s.summary["card"] for s in row.seeds}))]
 

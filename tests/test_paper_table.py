@@ -39,10 +39,10 @@ def run(tmp: Path, *args: str) -> str:
 
 @pytest.fixture(scope="module")
 def rows(tmp_path_factory):
-    """Seed 0 searched, seed 1 from a second invocation, then the report."""
+    """Seeds 0 and 1 trained as one batch, seed 2 from a second invocation and searched, then the report."""
     tmp = tmp_path_factory.mktemp("table")
-    run(tmp, "--seeds", "0", *SEARCH)
-    run(tmp, "--seeds", "1")
+    run(tmp, "--seeds", "0", "1")
+    run(tmp, "--seeds", "2", *SEARCH)
     doc = tmp / "results.md"
     doc.write_text("# Results\n\nkept text\n")
     with contextlib.redirect_stdout(io.StringIO()):
@@ -62,35 +62,38 @@ def pymoo_hypervolume(points: np.ndarray) -> float:
 
 def test_row_files(rows):
     row = rows / "results" / "cheetah_mdh_128"
-    assert sorted(p.name for p in row.iterdir()) == ["seed0", "seed1"]
-    assert {p.name for p in (row / "seed0").iterdir()} == {"summary.json", "front.json", "history.jsonl",
+    assert sorted(p.name for p in row.iterdir()) == ["seed0", "seed1", "seed2"]
+    assert {p.name for p in (row / "seed2").iterdir()} == {"summary.json", "front.json", "history.jsonl",
                                                            "pareto_summary.json", "pareto_front.json", "generalist.json"}
     assert {p.name for p in (row / "seed1").iterdir()} == {"summary.json", "front.json", "history.jsonl"}
-    for seed in (0, 1):
+    for seed, together in ((0, [0, 1]), (1, [0, 1]), (2, [2])):
         summary = json.loads((row / f"seed{seed}" / "summary.json").read_text())
         assert (summary["seed"], summary["env_steps"], summary["budget_reached"]) == (seed, 128, True)
+        assert summary["trained_together"] == together
         assert summary["hypervolume"] == pytest.approx(pymoo_hypervolume(saved_points(row / f"seed{seed}")), rel=1e-9)
         assert "paper_table.py run" in summary["command"] and summary["versions"]["mujoco"]
         front = json.loads((row / f"seed{seed}" / "front.json").read_text())
         assert front["objectives"] == ["run", "energy", "height"] and front["cells"] == 6
         history = [json.loads(line) for line in (row / f"seed{seed}" / "history.jsonl").read_text().splitlines()]
         assert any("eval_mocha/hypervolume" in r for r in history)
-    searched = json.loads((row / "seed0" / "summary.json").read_text())
-    pareto = json.loads((row / "seed0" / "pareto_summary.json").read_text())
+    searched = json.loads((row / "seed2" / "summary.json").read_text())
+    pareto = json.loads((row / "seed2" / "pareto_summary.json").read_text())
     assert searched["search"]["archive_front"]["random"]["hypervolume"] == \
         pareto["archive_front"]["random"]["hypervolume"]["mean"]
     assert set(searched["search_s"]) == {"pareto", "generalist"}
-    assert not (rows / "runs" / "cheetah_mdh_128" / "seed0" / "checkpoint.pt").is_relative_to(rows / "results")
+    assert (rows / "runs" / "cheetah_mdh_128" / "seeds_0_1" / "seed1" / "checkpoint.pt").is_file()
+    assert (rows / "runs" / "cheetah_mdh_128" / "seeds_2" / "seed2" / "checkpoint.pt").is_file()
 
 
 def test_table_recomputes_from_fronts(rows):
     text = (rows / "results.md").read_text()
     assert text.startswith("# Results\n\nkept text\n") and table_report.BEGIN in text
     line = next(li for li in text.splitlines() if li.startswith("| cheetah | MDH | 128 |"))
-    hv = [pymoo_hypervolume(saved_points(rows / "results" / "cheetah_mdh_128" / f"seed{s}")) for s in (0, 1)]
-    mean, low, high = map(float, re.search(r"\| 2 \| ([\d.e+-]+) \[([\d.e+-]+), ([\d.e+-]+)\]", line).groups())
+    hv = [pymoo_hypervolume(saved_points(rows / "results" / "cheetah_mdh_128" / f"seed{s}")) for s in (0, 1, 2)]
+    pattern = r"\| 3 \(up to 2 stacked\) \| ([\d.e+-]+) \[([\d.e+-]+), ([\d.e+-]+)\]"
+    mean, low, high = map(float, re.search(pattern, line).groups())
     assert mean == pytest.approx(np.mean(hv), rel=1e-3)
-    if hv[0] != hv[1]:
+    if len(set(hv)) > 1:
         ci = stats.bootstrap((np.array(hv),), np.mean, method="percentile", n_resamples=10_000,
                              rng=np.random.default_rng(0)).confidence_interval
         assert (low, high) == (pytest.approx(ci.low, rel=1e-3), pytest.approx(ci.high, rel=1e-3))
@@ -122,3 +125,13 @@ def test_report_refuses_a_summary_its_front_contradicts(rows, tmp_path):
 def test_steps_label():
     assert [paper_table.steps_label(n) for n in (3_000_000_000, 250_000_000, 4096, 128, 1_234_567)] == \
         ["3e9", "2.5e8", "4096", "128", "1234567"]
+
+
+def test_stacked_seeds_share_their_wall_clock():
+    """Four seeds trained in one process in 200 s took 50 s of the card each: 0.05 s per 1,000 env steps."""
+    lone = table_report.Seed({"seed": 0, "wall_s": 100.0, "env_steps": 1000}, [])
+    stacked = table_report.Seed({"seed": 1, "trained_together": [1, 2, 3, 4], "wall_s": 200.0, "env_steps": 1000}, [])
+    row = table_report.Row("cheetah", "mdh", 1000, [lone, stacked])
+    assert row.seconds_per_step == pytest.approx((100 / 1000 + 200 / 1000 / 4) / 2)
+    assert row.seed_count == "2 (up to 4 stacked)"
+    assert table_report.Row("cheetah", "mdh", 1000, [lone]).seed_count == "1"
