@@ -37,7 +37,7 @@ RESAMPLES = 10_000
 @dataclass
 class Seed:
     summary: dict
-    evaluations: list[dict]  # eval_mocha rows, then the final evaluation: env_steps, wall_s, hypervolume, spacing
+    evaluations: list[dict]  # eval_mocha rows, then the final evaluation: env_steps, wall_s, seed_s, hypervolume, spacing
 
     @property
     def together(self) -> int:
@@ -45,7 +45,8 @@ class Seed:
         return len(self.summary.get("trained_together", [self.summary["seed"]]))
 
     def at(self, key: str, x: float) -> float:
-        """The hypervolume of the latest evaluation with `key` (env_steps or wall_s) at or before `x`."""
+        """The hypervolume of the latest evaluation with `key` (env_steps, wall_s, or seed_s: the wall-clock
+        divided among the seeds trained together) at or before `x`."""
         before = [r["hypervolume"] for r in self.evaluations if r[key] <= x * (1 + 1e-9)]
         return before[-1] if before else float("nan")
 
@@ -88,7 +89,10 @@ def read_seed(path: Path) -> Seed:
                     "spacing": r["eval_mocha/spacing"]} for r in rows if "eval_mocha/hypervolume" in r]
     evaluations.append({"env_steps": summary["env_steps"], "wall_s": summary["wall_s"],
                         "hypervolume": summary["hypervolume"], "spacing": summary["spacing"]})
-    return Seed(summary, evaluations)
+    seed = Seed(summary, evaluations)
+    for evaluation in evaluations:
+        evaluation["seed_s"] = evaluation["wall_s"] / seed.together
+    return seed
 
 
 def read_rows(results: Path) -> list[Row]:
@@ -174,9 +178,9 @@ def comparison(mdh: Row, mlp: Row) -> dict:
     steps = mlp.budget
     a = np.array([s.at("env_steps", steps) for s in mdh.seeds])
     b = mlp.values("hypervolume")
-    wall = min(float(np.mean(mdh.values("wall_s"))), float(np.mean(mlp.values("wall_s"))))
-    a_wall = np.array([s.at("wall_s", wall) for s in mdh.seeds])
-    b_wall = np.array([s.at("wall_s", wall) for s in mlp.seeds])
+    wall = min(float(np.mean([s.evaluations[-1]["seed_s"] for s in row.seeds])) for row in (mdh, mlp))
+    a_wall = np.array([s.at("seed_s", wall) for s in mdh.seeds])
+    b_wall = np.array([s.at("seed_s", wall) for s in mlp.seeds])
     return {"steps": steps, "mdh": a, "mlp": b, "difference": difference_interval(a, b), "wall": wall,
             "mdh_wall": a_wall, "mlp_wall": b_wall, "time_ratio": mlp.seconds_per_step / mdh.seconds_per_step}
 
@@ -193,7 +197,7 @@ def comparison_table(compared: list[tuple[Row, Row, dict]]) -> list[str]:
                 f"{c['time_ratio']:.2f} ({paper_time:.2f})"]
 
     return markdown(["robot", "env steps", "MDH hypervolume", "MDMLP hypervolume", "MDH / MDMLP (paper)",
-                     "MDH - MDMLP, 95% CI", "at equal wall-clock: MDH / MDMLP",
+                     "MDH - MDMLP, 95% CI", "at equal wall-clock per seed: MDH / MDMLP",
                      "MDMLP / MDH wall-clock per env step (paper)"], [cells(mdh, c) for mdh, _, c in compared])
 
 
@@ -307,7 +311,7 @@ def plot(rows: list[Row], results: Path) -> list[Path]:
         fig, axes = plt.subplots(1, 2, figsize=(11, 4))
         for row in (r for r in rows if r.robot == robot):
             label = f"{NETWORK[row.arch]}, {steps_label(row.budget)} steps, {len(row.seeds)} seed{'s' * (len(row.seeds) > 1)}"
-            for ax, key, scale in ((axes[0], "env_steps", 1.0), (axes[1], "wall_s", 1 / 3600)):
+            for ax, key, scale in ((axes[0], "env_steps", 1.0), (axes[1], "seed_s", 1 / 3600)):
                 end = min(s.evaluations[-1][key] for s in row.seeds)
                 x = np.linspace(min(s.evaluations[0][key] for s in row.seeds), end, 100)
                 y = np.array([[s.at(key, v) for v in x] for s in row.seeds])  # [seeds, points]
@@ -320,7 +324,7 @@ def plot(rows: list[Row], results: Path) -> list[Path]:
                 ax.axhline(PAPER[robot, arch][0], ls="--", lw=0.8, color="k" if arch == "mdh" else "gray",
                            label=f"paper {NETWORK[arch]} at 3e9" if ax is axes[0] else None)
         axes[0].set(xlabel="env steps", ylabel="MOCHA evaluation hypervolume", title=f"{robot}")
-        axes[1].set(xlabel="training wall-clock (h)", title=f"{robot}")
+        axes[1].set(xlabel="training wall-clock per seed (h; stacked seeds share theirs)", title=f"{robot}")
         axes[0].legend(fontsize=7)
         fig.tight_layout()
         path = results / f"paper_table_{robot}.png"

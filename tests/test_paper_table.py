@@ -105,6 +105,14 @@ def test_table_recomputes_from_fronts(rows):
     assert (rows / "results.md").read_text() == text
 
 
+def test_a_stacked_seed_s_time_is_its_share_of_the_wall_clock(rows):
+    row, = table_report.read_rows(rows / "results")
+    for s in row.seeds:
+        share = 2 if s.summary["seed"] in (0, 1) else 1
+        assert s.together == share and all(e["seed_s"] == e["wall_s"] / share for e in s.evaluations)
+        assert s.evaluations[-1]["wall_s"] == s.summary["wall_s"] > 0
+
+
 def test_saved_seed_refused_without_force(rows):
     with pytest.raises(SystemExit, match="already saved; give --force"):
         run(rows, "--seeds", "1")
