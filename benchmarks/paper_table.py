@@ -204,6 +204,9 @@ def cmd_run(args, train_options: list[str], command: list[str]) -> None:
     reached = train_seeds(args, group, train_options, deadline)
     for seed, out in outs.items():
         run_dir = group / f"seed{seed}"
+        if not RunDir(run_dir).checkpoint.exists():  # --max-minutes came before the first checkpoint
+            print(f"seed {seed}: stopped before its first checkpoint; nothing saved", flush=True)
+            continue
         summary = save_seed(args, seed, run_dir, out, reached, command)
         if args.search:
             search_seed(args, run_dir, out, summary)

@@ -143,3 +143,39 @@ def test_stacked_seeds_share_their_wall_clock():
     assert row.seconds_per_step == pytest.approx((100 / 1000 + 200 / 1000 / 4) / 2)
     assert row.seed_count == "2 (up to 4 stacked)"
     assert table_report.Row("cheetah", "mdh", 1000, [lone]).seed_count == "1"
+
+
+def test_a_row_trains_its_seeds_in_one_process_and_a_stretch_cut_short_resumes(tmp_path, monkeypatch):
+    """The command `run` starts: `train --seeds` for the row's seeds; `--resume` of their group once
+    every seed has a checkpoint; and at the deadline SIGTERM, which makes the seeds checkpoint."""
+    import argparse
+    import signal
+    import subprocess
+
+    started, signals = [], []
+
+    class Training:
+        returncode = 0
+
+        def __init__(self, command):
+            started.append(command[3:])  # after python -m mocha_torch
+
+        def wait(self, timeout=None):
+            if timeout is not None and not signals:
+                raise subprocess.TimeoutExpired("train", timeout)
+
+        def send_signal(self, sig):
+            signals.append(sig)
+
+    monkeypatch.setattr(paper_table.subprocess, "Popen", Training)
+    args = argparse.Namespace(robot="cheetah", arch="mdh", seeds=[0, 1], steps=4096, preset=None)
+    group = tmp_path / "seeds_0_1"
+    assert paper_table.train_seeds(args, group, ["--eval-every", "0"], None)
+    assert started[0] == ["train", "cheetah", "--arch", "mdh", "--seeds", "0", "1", "--steps", "4096", "--run-dir",
+                          str(group), "--eval-every", "0"]
+    for seed in (0, 1):
+        (group / f"seed{seed}").mkdir(parents=True)
+        (group / f"seed{seed}" / "checkpoint.pt").write_bytes(b"")
+    assert not paper_table.train_seeds(args, group, ["--eval-every", "0"], deadline=0.0)
+    assert started[1] == ["train", "cheetah", "--resume", str(group), "--steps", "4096"]
+    assert signals == [signal.SIGTERM]
