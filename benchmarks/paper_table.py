@@ -66,7 +66,7 @@ def train_seeds(args, group: Path, train_options: list[str], deadline: float | N
     command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--arch", args.arch, "--seeds", *seeds,
                "--steps", str(args.steps), "--run-dir", str(group), *(["--preset", args.preset] if args.preset else []),
                *train_options]
-    if all(RunDir(group / f"seed{seed}").checkpoint.exists() for seed in args.seeds):  # a stretch cut short earlier
+    if all(RunDir(group / f"seed{seed}").checkpoint.exists() for seed in args.seeds):  # a run cut short earlier (--max-minutes)
         command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--resume", str(group),
                    "--steps", str(args.steps)]
     print("$", shlex.join(command), flush=True)
@@ -170,7 +170,7 @@ def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command:
 
 def search_seed(args, run_dir: Path, out: Path, summary: dict) -> None:
     """`pareto`, then `generalist`, on the seed's run; the row's files are rewritten after each, so a
-    stretch that ends during the second keeps the first."""
+    run stopped during the second keeps the first."""
     pareto, generalist = RunDir(run_dir).pareto, RunDir(run_dir).generalist
     summary["search_s"] = {"pareto": search(run_dir, "pareto", args.pareto_options)}
     summary["search"] = search_figures(json.loads(pareto.summary.read_text()))

@@ -145,7 +145,7 @@ def test_stacked_seeds_share_their_wall_clock():
     assert table_report.Row("cheetah", "mdh", 1000, [lone]).seed_count == "1"
 
 
-def test_a_row_trains_its_seeds_in_one_process_and_a_stretch_cut_short_resumes(tmp_path, monkeypatch):
+def test_a_row_trains_its_seeds_in_one_process_and_a_run_cut_short_resumes(tmp_path, monkeypatch):
     """The command `run` starts: `train --seeds` for the row's seeds; `--resume` of their group once
     every seed has a checkpoint; and at the deadline SIGTERM, which makes the seeds checkpoint."""
     import argparse
