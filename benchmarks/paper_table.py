@@ -36,10 +36,20 @@ import sys
 import time
 from pathlib import Path
 
-from mocha_torch.run_dir import ITERATION_KEY, RunDir
+from mocha_torch.files import write_text
+from mocha_torch.run_dir import ITERATION_KEY, Folder, RunDir
 
 HISTORY_ROWS = 400
 """Training rows kept per seed (evenly spaced); every evaluation row is kept."""
+
+
+class SeedResults(Folder):
+    """RESULTS/<robot>_<arch>_<steps>/seedN/: one seed's row of the table (`table_report` reads it)."""
+
+    FILES = {"summary": "summary.json", "front": "front.json", "history": "history.jsonl",
+             "pareto_summary": "pareto_summary.json", "pareto_front": "pareto_front.json",
+             "generalist": "generalist.json"}
+    SEARCHED = ("pareto_summary", "pareto_front", "generalist")
 
 
 def steps_label(steps: int) -> str:
@@ -66,7 +76,7 @@ def train_seeds(args, group: Path, train_options: list[str], deadline: float | N
     command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--arch", args.arch, "--seeds", *seeds,
                "--steps", str(args.steps), "--run-dir", str(group), *(["--preset", args.preset] if args.preset else []),
                *train_options]
-    if all(RunDir(group / f"seed{seed}").checkpoint.exists() for seed in args.seeds):  # a run cut short earlier (--max-minutes)
+    if all(RunDir(group).seed_dir(seed).checkpoint.exists() for seed in args.seeds):  # a run cut short earlier (--max-minutes)
         command = [sys.executable, "-m", "mocha_torch", "train", args.robot, "--resume", str(group),
                    "--steps", str(args.steps)]
     print("$", shlex.join(command), flush=True)
@@ -84,7 +94,7 @@ def train_seeds(args, group: Path, train_options: list[str], deadline: float | N
     return True
 
 
-def final_front(run_dir: Path) -> dict:
+def final_front(run_dir: RunDir) -> dict:
     """MOCHA's evaluation front of the run's final policy, as the training logs it (`eval_mocha`)."""
     from mocha_torch.evaluation import TrainingFronts
     from mocha_torch.runner.run import load_run
@@ -101,15 +111,16 @@ def final_front(run_dir: Path) -> dict:
 
 
 def front_file(front: dict) -> dict:
-    """The non-dominated cells of MOCHA's evaluation grid in `pareto`'s front.json format."""
-    from mocha_torch.metrics import non_dominated
+    """The non-dominated cells of MOCHA's evaluation grid in `pareto`'s front.json format (`SetFile`),
+    with the number of cells evaluated."""
     from mocha_torch.columns import candidate_row
+    from mocha_torch.metrics import non_dominated
+    from mocha_torch.search.results import SetFile
 
     robot, returns = front["robot"], front["result"]["returns"]
     keep = non_dominated(returns)
     rows = [candidate_row(robot, front["tradeoffs"][i], front["designs"][i], returns[i]) for i in keep.nonzero()[0]]
-    return {"robot": robot.name, "objectives": list(robot.objective_names), "constraints": [],
-            "front": rows, "cells": int(len(returns))}
+    return SetFile(robot.name, list(robot.objective_names), [], rows).to_json() | {"cells": int(len(returns))}
 
 
 def trimmed_history(run_dir: RunDir) -> list[dict]:
@@ -121,7 +132,7 @@ def trimmed_history(run_dir: RunDir) -> list[dict]:
     return [rows[i] for i in sorted(kept)]
 
 
-def search(run_dir: Path, what: str, options: str) -> float:
+def search(run_dir: RunDir, what: str, options: str) -> float:
     """`mocha-torch pareto|generalist RUN_DIR OPTIONS`; its wall-clock in seconds."""
     command = [sys.executable, "-m", "mocha_torch", what, str(run_dir), *shlex.split(options)]
     print("$", shlex.join(command), flush=True)
@@ -130,23 +141,25 @@ def search(run_dir: Path, what: str, options: str) -> float:
     return time.perf_counter() - start
 
 
-def search_figures(pareto: dict) -> dict:
-    """The NSGA-III archive front against random search at the same budget, and the Design Pareto sets."""
-    def mean(front, method, metric):
-        return pareto[front][method][metric]["mean"]
+def search_figures(run_dir: RunDir) -> dict:
+    """The NSGA-III archive front against random search at the same budget, and the Design Pareto sets
+    (means over the search seeds)."""
+    from run_files import pareto_file  # benchmarks/, the script's own directory
 
-    return {front: {method: {m: mean(front, method, m) for m in ("hypervolume", "spacing", "size")}
+    summary = pareto_file(run_dir).summary
+    return {front: {method: {m: getattr(getattr(getattr(summary, front), method), m).mean
+                             for m in ("hypervolume", "spacing", "size")}
                     for method in ("nsga3", "random")}
             for front in ("archive_front", "design_pareto_set")}
 
 
-def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command: list[str]) -> dict:
+def save_seed(args, seed: int, run_dir: RunDir, out: SeedResults, reached: bool, command: list[str]) -> dict:
     """Evaluate the seed's final policy on MOCHA's grid and write its row files."""
     from mocha_torch.system import device_name, versions
 
     front = final_front(run_dir)
     run, result = front["run"], front["result"]
-    history = trimmed_history(RunDir(run_dir))
+    history = trimmed_history(run_dir)
     train_rows = [r for r in history if ITERATION_KEY in r]
     saved_front = front_file(front)
     summary = {"robot": args.robot, "arch": args.arch, "seed": seed, "trained_together": args.seeds,
@@ -155,45 +168,45 @@ def save_seed(args, seed: int, run_dir: Path, out: Path, reached: bool, command:
                "hypervolume": result["hypervolume"], "spacing": result["spacing"],
                "front_points": len(saved_front["front"]), "final_eval_s": front["eval_s"],
                "wall_s": train_rows[-1]["charts/wall_s"] if train_rows else None,
-               "preset": args.preset, "config": RunDir(run_dir).config(),
+               "preset": args.preset, "config": run_dir.config(),
                "card": device_name(front["device"]), "versions": versions(), "command": shlex.join(command)}
-    out.mkdir(parents=True, exist_ok=True)
-    for stale in ("pareto_summary.json", "pareto_front.json", "generalist.json"):  # from a --force'd earlier row
-        (out / stale).unlink(missing_ok=True)
-    (out / "history.jsonl").write_text("".join(json.dumps(r) + "\n" for r in history))
-    (out / "front.json").write_text(json.dumps(saved_front, indent=1))
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
-    print(f"{out}: MOCHA hypervolume {summary['hypervolume']:.4g}, spacing {summary['spacing']:.4g} at "
+    out.path.mkdir(parents=True, exist_ok=True)
+    for stale in SeedResults.SEARCHED:  # from a --force'd earlier row
+        getattr(out, stale).unlink(missing_ok=True)
+    write_text(out.history, "".join(json.dumps(r) + "\n" for r in history))
+    write_text(out.front, json.dumps(saved_front, indent=1))
+    write_text(out.summary, json.dumps(summary, indent=1))
+    print(f"{out.path}: MOCHA hypervolume {summary['hypervolume']:.4g}, spacing {summary['spacing']:.4g} at "
           f"{summary['env_steps']:.4g} env steps", flush=True)
     return summary
 
 
-def search_seed(args, run_dir: Path, out: Path, summary: dict) -> None:
+def search_seed(args, run_dir: RunDir, out: SeedResults, summary: dict) -> None:
     """`pareto`, then `generalist`, on the seed's run; the row's files are rewritten after each, so a
     run stopped during the second keeps the first."""
-    pareto, generalist = RunDir(run_dir).pareto, RunDir(run_dir).generalist
+    from mocha_torch.search.results import GeneralistFile
+
     summary["search_s"] = {"pareto": search(run_dir, "pareto", args.pareto_options)}
-    summary["search"] = search_figures(json.loads(pareto.summary.read_text()))
-    for source, name in ((pareto.summary, "pareto_summary.json"), (pareto.front_json, "pareto_front.json")):
-        (out / name).write_text(source.read_text())
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    summary["search"] = search_figures(run_dir)
+    shutil.copyfile(run_dir.pareto.summary, out.pareto_summary)
+    shutil.copyfile(run_dir.pareto.front_json, out.pareto_front)
+    write_text(out.summary, json.dumps(summary, indent=1))
     summary["search_s"]["generalist"] = search(run_dir, "generalist", args.generalist_options)
-    text = generalist.summary.read_text()
-    summary["generalist_hypervolume"] = next(d["hypervolume"] for d in json.loads(text)["designs"]
-                                             if d["label"] == "generalist")
-    (out / "generalist.json").write_text(text)
-    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    generalist = GeneralistFile.from_json(json.loads(run_dir.generalist.summary.read_text()))
+    summary["generalist_hypervolume"] = next(d["hypervolume"] for d in generalist.designs if d["label"] == "generalist")
+    shutil.copyfile(run_dir.generalist.summary, out.generalist)
+    write_text(out.summary, json.dumps(summary, indent=1))
 
 
-def done(out: Path) -> bool:
+def done(out: SeedResults) -> bool:
     """Whether a seed is saved at its full budget (one stopped by --max-minutes may continue)."""
-    return (out / "summary.json").exists() and json.loads((out / "summary.json").read_text())["budget_reached"]
+    return out.summary.exists() and json.loads(out.summary.read_text())["budget_reached"]
 
 
 def cmd_run(args, train_options: list[str], command: list[str]) -> None:
     row = row_name(args.robot, args.arch, args.steps)
-    outs = {seed: args.results / row / f"seed{seed}" for seed in args.seeds}
-    saved = [str(out) for out in outs.values() if done(out)]
+    outs = {seed: SeedResults(args.results / row / f"seed{seed}") for seed in args.seeds}
+    saved = [str(out.path) for out in outs.values() if done(out)]
     if saved and not args.force:
         raise SystemExit(f"error: {', '.join(saved)} already saved; give --force to train them afresh, "
                          f"or choose other --seeds")
@@ -203,8 +216,8 @@ def cmd_run(args, train_options: list[str], command: list[str]) -> None:
         shutil.rmtree(group, ignore_errors=True)
     reached = train_seeds(args, group, train_options, deadline)
     for seed, out in outs.items():
-        run_dir = group / f"seed{seed}"
-        if not RunDir(run_dir).checkpoint.exists():  # --max-minutes came before the first checkpoint
+        run_dir = RunDir(group).seed_dir(seed)
+        if not run_dir.checkpoint.exists():  # --max-minutes came before the first checkpoint
             print(f"seed {seed}: stopped before its first checkpoint; nothing saved", flush=True)
             continue
         summary = save_seed(args, seed, run_dir, out, reached, command)

@@ -38,9 +38,9 @@ def training_rows(run: Path) -> list[dict]:
     return RunDir(run).history().iterations
 
 
-def run_processes(run: Path) -> list[list[dict]]:
-    """A run's training rows, one list per process that trained it."""
-    return processes(training_rows(run), [row["iteration"] for row in RunDir(run).system_rows()])
+def run_processes(run: Path, rows: list[dict]) -> list[list[dict]]:
+    """A run's training rows `rows`, one list per process that trained it."""
+    return processes(rows, [row["iteration"] for row in RunDir(run).system_rows()])
 
 
 def processes(rows: list[dict], starts: Sequence[int] = ()) -> list[list[dict]]:
@@ -96,7 +96,7 @@ def run_figures(run: Path, growth_mib: float) -> dict:
             "diverged_worlds": sum(r.get("health/diverged_worlds", 0) for r in rows),
             "processes": [memory_figures(part, growth_mib) | {"from_iteration": part[0]["iteration"] - 1,
                                                                "to_iteration": part[-1]["iteration"]}
-                          for part in run_processes(run)],
+                          for part in run_processes(run, rows)],
             "checkpoints": checkpoint_figures(run)}
 
 
@@ -110,7 +110,7 @@ def running_mean(rows: list[dict], window: int = 10) -> dict[int, float]:
 def kill_figures(killed: Path, siblings: list[Path], checkpoint_every: int) -> dict:
     """Where the killed run's second process started, whether that is a checkpoint's iteration, the
     iterations trained twice, and the share of later iterations within the siblings' spread."""
-    parts = run_processes(killed)
+    parts = run_processes(killed, training_rows(killed))
     if len(parts) < 2:
         raise ValueError(f"{killed} was trained by one process: it was not killed and resumed")
     resumed_at = parts[1][0]["iteration"] - 1

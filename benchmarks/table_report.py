@@ -20,7 +20,8 @@ import numpy as np
 from scipy import stats
 
 from mocha_torch.metrics import hypervolume, spacing
-from paper_table import steps_label  # benchmarks/, the script's own directory
+from mocha_torch.run_dir import History
+from paper_table import SeedResults, steps_label  # benchmarks/, the script's own directory
 
 BEGIN, END = "<!-- paper_table report: begin -->", "<!-- paper_table report: end -->"
 PAPER_STEPS = 3_000_000_000
@@ -77,16 +78,16 @@ class Row:
 
 
 def read_seed(path: Path) -> Seed:
-    summary = json.loads((path / "summary.json").read_text())
-    front = json.loads((path / "front.json").read_text())
+    files = SeedResults(path)
+    summary = json.loads(files.summary.read_text())
+    front = json.loads(files.front.read_text())
     points = np.array([[p[f"return_{n}"] for n in front["objectives"]] for p in front["front"]], dtype=np.float64)
     for metric, value in (("hypervolume", hypervolume(points)), ("spacing", spacing(points))):
         if not math.isclose(value, summary[metric], rel_tol=1e-9, abs_tol=1e-12):
             raise ValueError(f"{path}: summary.json's {metric} {summary[metric]:.6g} is not its front.json's "
                              f"{value:.6g}; run the row again (paper_table.py run --force)")
-    rows = [json.loads(line) for line in (path / "history.jsonl").read_text().splitlines() if line.strip()]
     evaluations = [{"env_steps": r["env_steps"], "wall_s": r["charts/wall_s"], "hypervolume": r["eval_mocha/hypervolume"],
-                    "spacing": r["eval_mocha/spacing"]} for r in rows if "eval_mocha/hypervolume" in r]
+                    "spacing": r["eval_mocha/spacing"]} for r in History.read(files.history).evaluations("eval_mocha")]
     evaluations.append({"env_steps": summary["env_steps"], "wall_s": summary["wall_s"],
                         "hypervolume": summary["hypervolume"], "spacing": summary["spacing"]})
     seed = Seed(summary, evaluations)
@@ -98,7 +99,7 @@ def read_seed(path: Path) -> Seed:
 def read_rows(results: Path) -> list[Row]:
     """Every saved row, `RESULTS/<robot>_<arch>_<steps>/seedN/summary.json`, in a fixed order."""
     groups: dict[tuple[str, str, int], list[Seed]] = {}
-    for path in sorted(results.glob("*_*_*/seed*/summary.json"), key=lambda p: (str(p.parent.parent), len(str(p)), str(p))):
+    for path in sorted(results.glob(f"*_*_*/seed*/{SeedResults.FILES['summary']}"), key=lambda p: (str(p.parent.parent), len(str(p)), str(p))):
         seed = read_seed(path.parent)
         s = seed.summary
         groups.setdefault((s["robot"], s["arch"], s["steps_budget"]), []).append(seed)

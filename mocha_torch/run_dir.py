@@ -144,7 +144,13 @@ class RunDir(Folder):
         return sorted(self.path.glob("checkpoint_*.pt")) + [p for p in [self.checkpoint] if p.is_file()]
 
     def seed_dir(self, seed: int) -> RunDir:
-        return RunDir(self.path / f"seed{seed}")
+        """The run directory of seed `seed` of a `train --seeds` run (the same robot)."""
+        return RunDir(self.path / f"seed{seed}", self.__dict__.get("robot"))
+
+    def runs(self) -> list[RunDir]:
+        """The runs this directory holds: itself where it holds a checkpoint, else its seed runs (none
+        where it holds neither)."""
+        return [self] if self.checkpoint.exists() else self.seed_runs()
 
     def seed_runs(self) -> list[RunDir]:
         """The seed runs (`train --seeds`) that hold a checkpoint, in seed order; none where this is

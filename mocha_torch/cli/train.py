@@ -104,7 +104,7 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
             raise SystemExit(f"error: --resume continues {args.resume} with its own config; {', '.join(ignored)} "
                              f"cannot be given with it (start a new run with --run-dir instead)")
         resumed = RunDir(args.resume)
-        for run in ([] if resumed.checkpoint.exists() else resumed.seed_runs()) or [resumed]:
+        for run in resumed.runs() or [resumed]:
             kept = _check_resumable(run, args, options)
             if dist.is_main:  # rank 0 alone writes the run directory
                 check_writable(run.path, "--resume")
@@ -119,7 +119,7 @@ def _train(args: argparse.Namespace, options: list[str], dist) -> None:
                       else "use --device cpu")
         seeds = f"seeds{'-'.join(map(str, args.seeds))}" if args.seeds else f"seed{cfg.seed}"
         run_dir = Path(args.run_dir or f"runs/{run_label(cfg.robot)}-{cfg.arch}-{seeds}")
-        if RunDir(run_dir).checkpoint.exists() or RunDir(run_dir).seed_runs():
+        if RunDir(run_dir).runs():
             raise SystemExit(f"error: {run_dir} already holds a run; continue it with --resume {run_dir} "
                              f"or choose another --run-dir")
         if dist.is_main:

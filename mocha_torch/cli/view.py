@@ -77,7 +77,6 @@ def cmd_evaluate(args) -> None:
 
 def _render_rollout(args):
     """The rollout `render RUN_DIR` asks for: design and trade-off from the options or a saved set."""
-    from envs import get_robot
     from mocha_torch.render.trajectory import rollout_trajectory
 
     if args.run_dir is None:
@@ -87,7 +86,7 @@ def _render_rollout(args):
     check_count("--seed", args.seed, 0)
     run, tradeoff, design = run_and_pair(args)
     traj = rollout_trajectory(run, tradeoff, design, args.steps, args.seed)
-    returns = ", ".join(f"{n} {r:.1f}" for n, r in zip(get_robot(traj.robot).objective_names, traj.returns))
+    returns = ", ".join(f"{n} {r:.1f}" for n, r in zip(run.robot.objective_names, traj.returns))
     print(f"rolled out {len(traj.rewards)} steps of {traj.robot}: return {returns}")
     return traj
 

@@ -57,8 +57,10 @@ def tracking_camera(model: mujoco.MjModel, size: float) -> mujoco.MjvCamera:
 
 def check_camera(mjcf: str, robot: str, camera: str | None) -> None:
     """Refuse a `camera` that the design's model does not have (None: the tracking camera)."""
+    if camera is None:
+        return
     model = mujoco.MjModel.from_xml_string(mjcf)
-    if camera is not None and camera not in {model.camera(i).name for i in range(model.ncam)}:
+    if camera not in {model.camera(i).name for i in range(model.ncam)}:
         raise ValueError(f"the {robot} model has no camera {camera!r}; use side, or none for the tracking camera")
 
 

@@ -49,7 +49,7 @@ def seed_runs(cfg: TrainConfig, seeds: Sequence[int] | None, run_dir: RunDir, ob
     runs, together = [], tuple([cfg.seed] if seeds is None else seeds)
     for i, seed in enumerate(together):
         seed_cfg = dataclasses.replace(cfg, seed=seed)
-        folder = run_dir if seeds is None else RunDir(run_dir.seed_dir(seed).path, run_dir.robot)
+        folder = run_dir if seeds is None else run_dir.seed_dir(seed)
         logger = TrainLogger(folder, seed_cfg, objective_names, enabled=is_main)
         logger.progress = logger.progress and i == 0
         logger.announces = together if i == 0 else ()

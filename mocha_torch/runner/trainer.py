@@ -220,8 +220,8 @@ class Trainer:
         directory together, each from its own; `overrides` may change e.g. `steps`. Any number of
         ranks can resume checkpoints written by any number of ranks."""
         root = RunDir(run_dir)
-        several = not root.checkpoint.exists() and bool(root.seed_runs())
-        runs = root.seed_runs() if several else [root]
+        runs = root.runs() or [root]  # an empty folder: load_checkpoints says its checkpoint is missing
+        several = runs[0] is not root
         states = load_checkpoints([run.checkpoint for run in runs])
         configs = [saved_config(state["config"], overrides=overrides) for state in states]
         for run, cfg in zip(runs, configs):
