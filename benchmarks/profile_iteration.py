@@ -1,7 +1,7 @@
 """Where a training iteration's time goes: torch.profiler over one collection and one update.
 
   python benchmarks/profile_iteration.py [--robot cheetah] [--preset paper] [--seeds 0 1 2 3] [any train option]
-                                        [--top 15] [--out DIR]
+                                        [--top 15] [--shapes] [--out DIR]
 
 Uses the training configuration of `--preset` (paper on a GPU) with any of `mocha-torch train`'s
 config options over it (the same options, e.g. `--arch mlp`, `--speed.collect-cuda-graph true
@@ -9,7 +9,10 @@ config options over it (the same options, e.g. `--arch mlp`, `--speed.collect-cu
 time, the summed GPU kernel time (less than the wall time where the GPU waits on the host:
 launches, Python) and the kernels that take the most GPU time. With the CUDA graphs on, the
 captured rollout and update (both captured during the warm-up iterations) are profiled. `--seeds`
-profiles the iteration of those seeds trained as one batch (`train --seeds`).
+profiles the iteration of those seeds trained as one batch (`train --seeds`). `--shapes` groups
+the tables by the operators' input shapes as well (which product, which copy); a captured phase
+replays its kernels without operators, so turn its CUDA graph off to see them
+(`--speed.update-cuda-graph false`).
 `--out` also writes each phase's full
 table, a Chrome trace and a summary of the trace's kernels (`kernel_summary`: how many of each
 kind, their time, and the time the GPU ran none).
@@ -61,15 +64,15 @@ def kernel_summary(trace: Path) -> dict:
             "kinds": {k: {"count": c, "seconds": t} for k, (c, t) in sorted(kinds.items())}}
 
 
-def profiled(fn, device: torch.device, label: str, top: int, out: Path | None) -> None:
+def profiled(fn, device: torch.device, label: str, top: int, out: Path | None, shapes: bool = False) -> None:
     activities = [ProfilerActivity.CPU] + ([ProfilerActivity.CUDA] if device.type == "cuda" else [])
-    with profile(activities=activities) as prof:
+    with profile(activities=activities, record_shapes=shapes) as prof:
         start = time.perf_counter()
         fn()
         if device.type == "cuda":
             torch.cuda.synchronize(device)
         wall = time.perf_counter() - start
-    events = prof.key_averages()
+    events = prof.key_averages(group_by_input_shape=shapes)
     key = "self_device_time_total" if device.type == "cuda" else "self_cpu_time_total"
     kernel_s = sum(getattr(e, key) for e in events if e.device_type.name == "CUDA") / 1e6 if device.type == "cuda" \
         else float("nan")
@@ -90,6 +93,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", metavar="S", help="seeds trained as one batch")
     parser.add_argument("--preset", default=None, help="training preset (default: paper on a GPU, else cpu)")
     parser.add_argument("--top", type=int, default=15, help="kernels shown per phase")
+    parser.add_argument("--shapes", action="store_true", help="group the tables by input shapes too")
     parser.add_argument("--out", type=Path, help="write full tables and Chrome traces here")
     args, options = parser.parse_known_args()  # the rest are train's config options
     device = "cuda" if torch.cuda.is_available() else "cpu"
@@ -111,8 +115,9 @@ def main() -> None:
         print(f"{args.robot} {cfg.arch} {speed}: {seeds} seed(s) x {cfg.num_worlds} worlds, "
               f"{seeds * cfg.steps_per_iteration} steps per iteration, "
               f"{cfg.ppo.epochs} epochs x {cfg.ppo.minibatches} minibatches")
-        profiled(trainer.collect, device, "collect", args.top, args.out)
-        profiled(lambda: trainer.ppo.update(trainer.collector.storage, trainer.contexts), device, "update", args.top, args.out)
+        profiled(trainer.collect, device, "collect", args.top, args.out, args.shapes)
+        profiled(lambda: trainer.ppo.update(trainer.collector.storage, trainer.contexts), device, "update", args.top,
+                 args.out, args.shapes)
 
 
 if __name__ == "__main__":

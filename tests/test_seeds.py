@@ -87,6 +87,23 @@ def test_resumed_stacked_seeds_continue_as_uninterrupted_ones(tmp_path):
         assert history(tmp_path / "group" / f"seed{seed}") == history(tmp_path / "full" / f"seed{seed}")
 
 
+def test_stacked_weights_keep_gradients_and_moments_in_their_transposed_layout(tmp_path):
+    """A stacked weight `[S, out, in]` is stored transposed: the product's gradient comes out in its
+    layout and is kept (the gradient is not a copy), and Adam's moments share the layout, also after a
+    resume from checkpoints saved contiguous, which the fused kernel's lists need."""
+    cfg = toy_config(steps=2560 * 2)
+    first = Trainer(cfg, tmp_path / "group", env=ToyEnv(2 * cfg.num_worlds, seed=[0, 1]), seeds=[0, 1])
+    first.run()
+    resumed = Trainer.resume(tmp_path / "group", {"steps": 2560 * 3}, env=ToyEnv(2 * cfg.num_worlds, seed=[0, 1]))
+    resumed.run()
+    for trainer in (first, resumed):
+        weights = [p for p in trainer.ppo.params if p.dim() == 3]
+        assert weights and all(p.mT.is_contiguous() and not p.is_contiguous() for p in weights)
+        for p in trainer.ppo.params:
+            assert p.grad.stride() == p.stride()
+            assert all(v.stride() == p.stride() for k, v in trainer.ppo.optimizer.state[p].items() if k != "step")
+
+
 def test_the_seed_gradient_clip_is_clip_grad_norm_of_each_seed_alone():
     """Each seed's norm over its own rows of every parameter, against `clip_grad_norm_` on that
     seed's gradients alone. The sums run in another order (a norm per row of `[S, n]` against
@@ -94,9 +111,12 @@ def test_the_seed_gradient_clip_is_clip_grad_norm_of_each_seed_alone():
     g = torch.Generator().manual_seed(0)
     shapes = [(2, 7, 5), (2, 7), (2, 1000)]
     params = [torch.zeros(shape, requires_grad=True) for shape in shapes]
+    params.append(torch.zeros(2, 5, 7).mT.requires_grad_())  # a stacked weight's layout, and its gradient's
     scales = torch.tensor([0.01, 50.0])  # seed 0 under the limit, seed 1 clipped
     for p in params:
-        p.grad = torch.randn(p.shape, generator=g) * scales.view(-1, *[1] * (p.dim() - 1))
+        p.grad = torch.randn(p.mT.shape, generator=g).mT if p.dim() == 3 and not p.is_contiguous() \
+            else torch.randn(p.shape, generator=g)
+        p.grad *= scales.view(-1, *[1] * (p.dim() - 1))
     alone = [[p.grad[s].clone() for p in params] for s in range(2)]
     norms = clip_grad_norms(params, 0.5, seeds=2)
     for s in range(2):

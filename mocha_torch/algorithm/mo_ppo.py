@@ -193,6 +193,11 @@ class MOPPO(RolloutActing):
         saved = {**saved, "param_groups": [{**g, **mine} for g in saved["param_groups"]]}
         step_a_copy(saved, self.params)
         self.optimizer.load_state_dict(saved)
+        for p in self.params:  # the moments in their parameter's layout (a stacked weight's is transposed),
+            entry = self.optimizer.state[p]  # which the fused kernel's lists must share
+            for key, value in entry.items():
+                if key != "step" and value.stride() != p.stride():
+                    entry[key] = torch.empty_like(p).copy_(value)
         for generator, state in zip(self.generators, states):
             generator.set_state(state["generator"])
         self._rollout_params = None
@@ -226,9 +231,11 @@ def clip_grad_norms(params: Sequence[Tensor], max_norm: float, seeds: int) -> Te
     every parameter ``[S, ...]``, each scaled by its own clip coefficient; returns the norms ``[S]``
     before clipping. Where the parameters have no seed axis (one seed's networks), the whole
     parameter is the one seed's."""
-    grads = [p.grad.view(seeds, -1) for p in params if p.grad is not None]
-    norms = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g, dim=1) for g in grads], 1), dim=1)
+    grads = [p.grad if p.grad.dim() > 1 and p.grad.shape[0] == seeds else p.grad.view(seeds, -1)
+             for p in params if p.grad is not None]  # a stacked gradient as it is: a strided one has no flat view
+    per_tensor = [torch.linalg.vector_norm(g, dim=tuple(range(1, g.dim()))) for g in grads]
+    norms = torch.linalg.vector_norm(torch.stack(per_tensor, 1), dim=1)
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)  # clip_grad_norm_'s coefficient
     for g in grads:
-        g.mul_(scale[:, None])
+        g.mul_(scale.view(-1, *[1] * (g.dim() - 1)))
     return norms

@@ -21,11 +21,17 @@ from mocha_torch.networks.normalizer import RunningMeanStd
 
 
 class StackedLinear(nn.Module):
-    """`S` linear layers of one shape: `x [S, B, in] -> [S, B, out]`, seed `s`'s rows by its own weights."""
+    """`S` linear layers of one shape: `x [S, B, in] -> [S, B, out]`, seed `s`'s rows by its own weights.
+
+    `weight` is `[S, out, in]`, as `nn.Linear`'s with a seed axis, stored transposed (`weight.mT` is
+    contiguous): the product reads `weight.mT`, and `bmm`'s gradient of it then comes out in the
+    weight's own layout and is kept as it is. A contiguous weight had its gradient copied into its
+    layout, transposing, at every backward pass (docs/performance.md).
+    """
 
     def __init__(self, seeds: int, in_features: int, out_features: int, device=None, dtype=None) -> None:
         super().__init__()
-        self.weight = nn.Parameter(torch.empty(seeds, out_features, in_features, device=device, dtype=dtype))
+        self.weight = nn.Parameter(torch.empty(seeds, in_features, out_features, device=device, dtype=dtype).mT)
         self.bias = nn.Parameter(torch.empty(seeds, out_features, device=device, dtype=dtype))
 
     def forward(self, x: Tensor) -> Tensor:
