@@ -1,11 +1,14 @@
 """The learning check of a speed change: runs with and without it, one per seed, searched alike.
 
-  python benchmarks/learning_check.py MODE:SEED=RUN_DIR [MODE:SEED=RUN_DIR ...] [--baseline MODE] [--json FILE]
+  python benchmarks/learning_check.py MODE:SEED=RUN_DIR [MODE:SEED=RUN_DIR ...] [--baseline MODE]
+                                      [--front pareto|eval_mocha] [--json FILE]
 
 Every RUN_DIR holds what `mocha-torch train` and `mocha-torch pareto` wrote (history.jsonl,
 pareto/summary.json). A change passes when it does not lower the Design Pareto front's
-hypervolume at a fixed number of env steps (issue 5), so the runs of one check should share
-their env steps, configuration and search. Prints, in Markdown: one row per run (the front's
+hypervolume at a fixed number of env steps, so the runs of one check should share
+their env steps, configuration and search. `--front eval_mocha` scores each run by its last
+MOCHA evaluation in history.jsonl instead (the paper's table's metric; no search needed, and no
+random search to show). Prints, in Markdown: one row per run (the front's
 hypervolume and spacing, the random search's hypervolume, the last quick-evaluation
 hypervolume, median env steps/s, collection and update seconds); per mode the mean
 and standard deviation over its seeds; and per mode other than the baseline, over the seeds
@@ -26,20 +29,38 @@ from mocha_torch.run_dir import RunDir
 from run_files import front_figures, labelled_run, pareto_file  # benchmarks/, the script's own directory
 
 
+FRONTS = ("pareto", "eval_mocha")
+"""What scores a run: its searched Design Pareto set (pareto/summary.json), or its last MOCHA evaluation."""
+
+
 def run_arg(text: str) -> tuple[str, int, RunDir]:
     form = "MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0)"
-    key, path = labelled_run(text, (lambda r: r.history_file, lambda r: r.pareto.summary),
-                             "train, then run `mocha-torch pareto` first", form)
+    key, path = labelled_run(text, (lambda r: r.history_file,), "train, then run `mocha-torch pareto` first", form)
     mode, colon, seed = key.partition(":")
     if not colon or not mode or not seed.isdigit():
         raise argparse.ArgumentTypeError(f"expected {form}, got {text!r}")
     return mode, int(seed), path
 
 
-def measure(run: RunDir) -> dict:
+def front_of(run: RunDir, front: str) -> dict:
+    """The run's hypervolume, spacing and random search's hypervolume under `front` (one of `FRONTS`);
+    raises ValueError naming what is missing and what makes it."""
+    if front == "pareto":
+        if not run.pareto.summary.is_file():
+            raise ValueError(f"{run.pareto.summary} does not exist: run `mocha-torch pareto` first, or score the "
+                             "runs by --front eval_mocha")
+        return front_figures(pareto_file(run).summary)
+    evals = run.history().evaluations("eval_mocha")
+    if not evals:
+        raise ValueError(f"{run.history_file} holds no MOCHA evaluation: train with --mocha-eval-every N")
+    return {"hypervolume": evals[-1]["eval_mocha/hypervolume"], "spacing": evals[-1]["eval_mocha/spacing"],
+            "random_hypervolume": float("nan")}
+
+
+def measure(run: RunDir, front: str = "pareto") -> dict:
     history = run.history()
     train, evals = history.iterations, history.evaluations("eval")
-    return {**front_figures(pareto_file(run).summary), "env_steps": train[-1]["env_steps"],
+    return {**front_of(run, front), "env_steps": train[-1]["env_steps"],
             "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
             "env_steps_per_s": median_over_iterations(train),
             "collect_s": median_over_iterations(train, "charts/collect_s"),
@@ -60,13 +81,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=run_arg, metavar="MODE:SEED=RUN_DIR")
     parser.add_argument("--baseline", help="the mode the others are compared with (default: the first run's)")
+    parser.add_argument("--front", choices=FRONTS, default="pareto",
+                        help="score each run by its searched Design Pareto set (default) or its last MOCHA evaluation")
     parser.add_argument("--json", type=Path, help="also write every number here")
     args = parser.parse_args()
     runs: dict[tuple[str, int], dict] = {}
     for mode, seed, path in args.runs:
         if (mode, seed) in runs:
             parser.error(f"{mode}:{seed} is given twice")
-        runs[mode, seed] = measure(path)
+        try:
+            runs[mode, seed] = measure(path, args.front)
+        except ValueError as e:
+            parser.error(str(e))
     modes = list(dict.fromkeys(m for m, _ in runs))
     baseline = args.baseline or modes[0]
     if baseline not in modes:

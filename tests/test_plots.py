@@ -119,6 +119,31 @@ def test_learning_check_pairs_seeds_against_the_baseline(tmp_path):
     assert saved["modes"]["eager"]["hypervolume_mean"] == 15.0
 
 
+def test_learning_check_scores_runs_by_their_last_mocha_evaluation(tmp_path):
+    """`--front eval_mocha`: each run's last `eval_mocha/` row, from the history alone (no search)."""
+    runs = []
+    for mode, seed, last in (("tf32", 0, 12.0), ("tf32", 1, 18.0), ("fp32", 0, 10.0), ("fp32", 1, 20.0)):
+        path = tmp_path / f"{mode}{seed}"
+        path.mkdir()
+        history = write_history(path / "history.jsonl", [1.0, 2.0])
+        rows = [{"iteration": i, "env_steps": 1000 * i, "eval_mocha/hypervolume": hv, "eval_mocha/spacing": 0.5 / i,
+                 "charts/wall_s": 9.0} for i, hv in ((1, 3.0), (2, last))]
+        history.write_text(history.read_text() + "".join(json.dumps(r) + "\n" for r in rows))
+        runs.append(f"{mode}:{seed}={path}")
+    done = learning_check(*runs, "--front", "eval_mocha", "--baseline", "fp32")
+    assert done.returncode == 0, done.stderr
+    assert "| tf32 | 1 | 18 | 0.25 | nan | 2 | 2000 |" in done.stdout  # the last row's, not the first's
+    # tf32 against fp32: +20% (12 / 10) and -10% (18 / 20), mean +5%, s.e. 15%
+    assert "| tf32 | 2 | 15 | 4.24 | 1 | +5.0% +- 15.0% | 1 of 2 |" in done.stdout
+    searched = learning_check(runs[0], runs[2])  # the default front needs the search
+    assert searched.returncode != 0 and "mocha-torch pareto" in searched.stderr and "--front eval_mocha" in searched.stderr
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    write_history(bare / "history.jsonl", [1.0])
+    missing = learning_check(f"a:0={bare}", "--front", "eval_mocha")
+    assert missing.returncode != 0 and "--mocha-eval-every" in missing.stderr
+
+
 def test_learning_check_names_bad_runs(tmp_path):
     run = searched_run_with_hypervolume(tmp_path / "r", 1.0)
     assert "MODE:SEED=RUN_DIR" in learning_check(f"eager={run}").stderr
