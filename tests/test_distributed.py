@@ -400,3 +400,16 @@ def test_designs_must_split_into_whole_groups():
         check_split(4, 2, 4, 4)
     with pytest.raises(ValueError, match="divisible by the 3 processes"):
         Trainer(toy_config(), "unused", env=ToyEnv(64), dist=Distributed(0, 3, 0))
+
+
+@pytest.mark.parametrize("shape, transposed", [((2, 5, 3), True), ((1, 5, 3), True), ((2, 4, 1), True), ((3, 4), False),
+                                               ((), False)])
+def test_gradients_flatten_in_their_memory_order_without_a_copy(shape, transposed):
+    """A stacked weight's gradient is stored transposed (`StackedLinear`): the all-reduce's buffer
+    takes it in its memory order, as a view, and writes the average back through the same view."""
+    x = torch.arange(float(torch.Size(shape).numel())).reshape(shape)
+    x = x.mT.contiguous().mT if transposed else x
+    flat = distributed.in_memory_order(x).view(-1)
+    assert flat.data_ptr() == x.data_ptr() and flat.numel() == x.numel()
+    flat.copy_(flat * 2)  # the write-back of an average
+    assert torch.equal(x, 2 * torch.arange(float(x.numel())).reshape(shape))

@@ -74,6 +74,13 @@ def current() -> "Distributed":
     return Distributed(0, 1, local_rank)
 
 
+def in_memory_order(x: Tensor) -> Tensor:
+    """A view of dense `x` with its dimensions permuted into the order of its memory (a stacked
+    weight's gradient is stored transposed), so that it flattens without a copy."""
+    order = sorted(range(x.dim()), key=lambda d: -x.stride(d))
+    return x.permute(order)
+
+
 def rank_seed(seed: int, rank: int, iteration: int | None = None) -> int:
     """Seed of rank ``rank``'s random streams (action noise, minibatch shuffles, reset noise).
 
@@ -201,15 +208,15 @@ class Distributed:
         alike, since all ranks run the same graph)."""
         if not self.enabled:
             return
-        grads = [p.grad for p in params if p.grad is not None]
+        grads = [in_memory_order(p.grad) for p in params if p.grad is not None]
         if not grads:
             return
-        flat = _comm(torch.cat([g.reshape(-1) for g in grads]))
+        flat = _comm(torch.cat([g.view(-1) for g in grads]))
         tdist.all_reduce(flat)
         flat = flat.to(grads[0].device).div_(self.world_size)
         offset = 0
         for g in grads:
-            g.copy_(flat[offset:offset + g.numel()].view_as(g))
+            g.view(-1).copy_(flat[offset:offset + g.numel()])
             offset += g.numel()
 
     def update_normalizer(self, normalizer: RunningMeanStd, x: Tensor, mask: Tensor | None = None) -> None:
