@@ -25,7 +25,7 @@ import statistics
 from pathlib import Path
 
 from mocha_torch.plots import median_over_iterations
-from mocha_torch.run_dir import RunDir
+from mocha_torch.run_dir import History, RunDir
 from run_files import front_figures, labelled_run, pareto_file  # benchmarks/, the script's own directory
 
 
@@ -42,15 +42,15 @@ def run_arg(text: str) -> tuple[str, int, RunDir]:
     return mode, int(seed), path
 
 
-def front_of(run: RunDir, front: str) -> dict:
-    """The run's hypervolume, spacing and random search's hypervolume under `front` (one of `FRONTS`);
-    raises ValueError naming what is missing and what makes it."""
+def front_of(run: RunDir, history: History, front: str) -> dict:
+    """The run's hypervolume, spacing and random search's hypervolume under `front` (one of `FRONTS`;
+    `history`: the run's, read once); raises ValueError naming what is missing and what makes it."""
     if front == "pareto":
         if not run.pareto.summary.is_file():
             raise ValueError(f"{run.pareto.summary} does not exist: run `mocha-torch pareto` first, or score the "
                              "runs by --front eval_mocha")
         return front_figures(pareto_file(run).summary)
-    evals = run.history().evaluations("eval_mocha")
+    evals = history.evaluations("eval_mocha")
     if not evals:
         raise ValueError(f"{run.history_file} holds no MOCHA evaluation: train with --mocha-eval-every N")
     return {"hypervolume": evals[-1]["eval_mocha/hypervolume"], "spacing": evals[-1]["eval_mocha/spacing"],
@@ -60,7 +60,7 @@ def front_of(run: RunDir, front: str) -> dict:
 def measure(run: RunDir, front: str = "pareto") -> dict:
     history = run.history()
     train, evals = history.iterations, history.evaluations("eval")
-    return {**front_of(run, front), "env_steps": train[-1]["env_steps"],
+    return {**front_of(run, history, front), "env_steps": train[-1]["env_steps"],
             "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
             "env_steps_per_s": median_over_iterations(train),
             "collect_s": median_over_iterations(train, "charts/collect_s"),
