@@ -1,7 +1,7 @@
 """The learning check of a speed change: runs with and without it, one per seed, searched alike.
 
   python benchmarks/learning_check.py MODE:SEED=RUN_DIR [MODE:SEED=RUN_DIR ...] [--baseline MODE]
-                                      [--front pareto|eval_mocha] [--json FILE]
+                                      [--front pareto|eval_mocha] [--json FILE] [--figure FILE]
 
 Every RUN_DIR holds what `mocha-torch train` and `mocha-torch pareto` wrote (history.jsonl,
 pareto/summary.json). A change passes when it does not lower the Design Pareto front's
@@ -13,8 +13,11 @@ hypervolume and spacing, the random search's hypervolume, the last quick-evaluat
 hypervolume, median env steps/s, collection and update seconds); per mode the mean
 and standard deviation over its seeds; and per mode other than the baseline, over the seeds
 both have, the mean relative hypervolume change against the baseline, its standard error, and
-how many seeds went up. The spread between seeds is the scale to read a change against. Rates compare only between
-runs on one card (compare_fronts.py names each run's card from its system.jsonl).
+how many seeds went up. The spread between seeds is the scale to read a change against. Where
+every run has MOCHA evaluations, a last table gives each mode's MOCHA hypervolume at each env step
+all runs evaluated: the mean over seeds with its percentile-bootstrap 95% interval
+(`table_report.interval`); `--figure` draws it. Rates compare only between runs on one card
+(compare_fronts.py names each run's card from its system.jsonl).
 """
 
 from __future__ import annotations
@@ -24,9 +27,12 @@ import json
 import statistics
 from pathlib import Path
 
+import numpy as np
+
 from mocha_torch.plots import median_over_iterations
 from mocha_torch.run_dir import History, RunDir
 from run_files import front_figures, labelled_run, pareto_file  # benchmarks/, the script's own directory
+from table_report import interval
 
 
 FRONTS = ("pareto", "eval_mocha")
@@ -64,7 +70,36 @@ def measure(run: RunDir, front: str = "pareto") -> dict:
             "quick_eval_hypervolume": evals[-1]["eval/hypervolume"] if evals else float("nan"),
             "env_steps_per_s": median_over_iterations(train),
             "collect_s": median_over_iterations(train, "charts/collect_s"),
-            "update_s": median_over_iterations(train, "charts/learn_s")}
+            "update_s": median_over_iterations(train, "charts/learn_s"),
+            "mocha_curve": [[r["env_steps"], r["eval_mocha/hypervolume"]] for r in history.evaluations("eval_mocha")]}
+
+
+def curves(runs: dict[tuple[str, int], dict]) -> dict[str, list[dict]]:
+    """Per mode, at each env step every run evaluated with MOCHA's grid: the mean hypervolume over the
+    mode's seeds and its bootstrap 95% interval (empty where some run has no MOCHA evaluation)."""
+    steps = set.intersection(*({step for step, _ in r["mocha_curve"]} for r in runs.values()))
+    out = {}
+    for mode in dict.fromkeys(m for m, _ in runs):
+        seeds = [dict(r["mocha_curve"]) for (m, _), r in runs.items() if m == mode]
+        out[mode] = []
+        for step in sorted(steps):
+            hv = np.array([seed[step] for seed in seeds])
+            low, high = interval(hv)
+            out[mode].append({"env_steps": step, "mean": float(hv.mean()), "low": low, "high": high})
+    return out
+
+
+def plot_curves(found: dict[str, list[dict]], path: Path) -> None:
+    from mocha_torch.plots import pyplot, save
+
+    fig, ax = pyplot().subplots(figsize=(6, 4))
+    for mode, points in found.items():
+        x = [p["env_steps"] for p in points]
+        line, = ax.plot(x, [p["mean"] for p in points], marker="o", label=f"{mode} (mean, 95% bootstrap band)")
+        ax.fill_between(x, [p["low"] for p in points], [p["high"] for p in points], color=line.get_color(), alpha=0.2)
+    ax.set(xlabel="env steps", ylabel="MOCHA evaluation hypervolume")
+    ax.legend(fontsize=8)
+    save(fig, path)
 
 
 def paired(runs: dict[tuple[str, int], dict], mode: str, baseline: str) -> dict | None:
@@ -84,6 +119,7 @@ def main() -> None:
     parser.add_argument("--front", choices=FRONTS, default="pareto",
                         help="score each run by its searched Design Pareto set (default) or its last MOCHA evaluation")
     parser.add_argument("--json", type=Path, help="also write every number here")
+    parser.add_argument("--figure", type=Path, help="draw each mode's MOCHA hypervolume against env steps here (.png)")
     args = parser.parse_args()
     runs: dict[tuple[str, int], dict] = {}
     for mode, seed, path in args.runs:
@@ -97,6 +133,10 @@ def main() -> None:
     baseline = args.baseline or modes[0]
     if baseline not in modes:
         parser.error(f"--baseline {baseline!r} is none of the modes given: {', '.join(modes)}")
+    found = curves(runs)
+    if args.figure and not any(found.values()):
+        parser.error("--figure draws MOCHA evaluations at env steps all runs share, and there are none: train with "
+                     "--mocha-eval-every N")
 
     print("| mode | seed | hypervolume | spacing | random search HV | last quick-eval HV | env steps | "
           "env steps/s | collect s | update s |\n" + "|---" * 10 + "|")
@@ -118,8 +158,16 @@ def main() -> None:
                   f"{len(pair['seeds'])}") if pair else "| "
         print(f"| {mode} | {len(hv)} | {summary[mode]['hypervolume_mean']:.4g} | "
               f"{summary[mode]['hypervolume_std']:.3g} | {rate:.3g} | {change} |")
+    if any(found.values()):
+        print("\n| env steps | " + " | ".join(f"{mode} MOCHA HV mean [95% CI]" for mode in found) + " |\n"
+              + "|---" * (len(found) + 1) + "|")
+        for i, point in enumerate(next(iter(found.values()))):
+            print(f"| {point['env_steps']:.4g} | "
+                  + " | ".join(f"{p[i]['mean']:.4g} [{p[i]['low']:.4g}, {p[i]['high']:.4g}]" for p in found.values()) + " |")
+    if args.figure:
+        plot_curves(found, args.figure)
     if args.json:
-        args.json.write_text(json.dumps({"baseline": baseline, "modes": summary,
+        args.json.write_text(json.dumps({"baseline": baseline, "modes": summary, "curves": found,
                                          "runs": [{"mode": m, "seed": s, **r} for (m, s), r in runs.items()]},
                                         indent=1))
 

@@ -130,11 +130,16 @@ def test_learning_check_scores_runs_by_their_last_mocha_evaluation(tmp_path):
                  "charts/wall_s": 9.0} for i, hv in ((1, 3.0), (2, last))]
         history.write_text(history.read_text() + "".join(json.dumps(r) + "\n" for r in rows))
         runs.append(f"{mode}:{seed}={path}")
-    done = learning_check(*runs, "--front", "eval_mocha", "--baseline", "fp32")
+    done = learning_check(*runs, "--front", "eval_mocha", "--baseline", "fp32", "--figure", tmp_path / "hv.png")
     assert done.returncode == 0, done.stderr
     assert "| tf32 | 1 | 18 | 0.25 | nan | 2 | 2000 |" in done.stdout  # the last row's, not the first's
     # tf32 against fp32: +20% (12 / 10) and -10% (18 / 20), mean +5%, s.e. 15%
     assert "| tf32 | 2 | 15 | 4.24 | 1 | +5.0% +- 15.0% | 1 of 2 |" in done.stdout
+    # the curves: at 1000 steps every seed has 3 (an interval of one point); at 2000 the bootstrap means
+    # of two seeds are 12, 15 or 18 (tf32) and 10, 15 or 20 (fp32), so the intervals are their extremes
+    assert "| 1000 | 3 [3, 3] | 3 [3, 3] |" in done.stdout
+    assert "| 2000 | 15 [12, 18] | 15 [10, 20] |" in done.stdout
+    assert (tmp_path / "hv.png").read_bytes().startswith(b"\x89PNG")
     searched = learning_check(runs[0], runs[2])  # the default front needs the search
     assert searched.returncode != 0 and "mocha-torch pareto" in searched.stderr and "--front eval_mocha" in searched.stderr
     bare = tmp_path / "bare"
@@ -142,6 +147,10 @@ def test_learning_check_scores_runs_by_their_last_mocha_evaluation(tmp_path):
     write_history(bare / "history.jsonl", [1.0])
     missing = learning_check(f"a:0={bare}", "--front", "eval_mocha")
     assert missing.returncode != 0 and "--mocha-eval-every" in missing.stderr
+    searched_run = searched_run_with_hypervolume(tmp_path / "searched", 1.0)  # no MOCHA evaluation to draw
+    unplotted = learning_check(f"a:0={searched_run}", "--figure", tmp_path / "none.png")
+    assert unplotted.returncode != 0 and "--figure draws MOCHA evaluations" in unplotted.stderr
+    assert not (tmp_path / "none.png").exists()
 
 
 def test_learning_check_names_bad_runs(tmp_path):
