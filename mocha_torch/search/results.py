@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
 import numpy as np
@@ -94,6 +95,11 @@ class ParetoSets(Generic[T]):
     tied: T
 
 
+def by_method(kind: type, value: Callable[[str], Any]):
+    """`kind` (`ArchiveFronts` or `ParetoSets`) with each method's field set to `value(method name)`."""
+    return kind(*(value(f.name) for f in dataclasses.fields(kind)))
+
+
 @dataclass(frozen=True)
 class DesignParetoSet:
     """A search's Design Pareto set: the archive's `argmax w* . R` for each evaluation trade-off
@@ -127,8 +133,8 @@ class SeedFigures:
     def from_json(cls, data: dict) -> SeedFigures:
         fronts, sets = data["archive_front"], data["design_pareto_set"]
         return cls(data["seed"], data["search_s"], data["evaluations"], data["feasible_evaluations"],
-                   ArchiveFronts(*(FrontMetrics(**fronts[m]) for m in ("nsga3", "random"))),
-                   ParetoSets(*(FrontMetrics(**sets[m]) for m in ("nsga3", "random", "tied"))))
+                   by_method(ArchiveFronts, lambda m: FrontMetrics(**fronts[m])),
+                   by_method(ParetoSets, lambda m: FrontMetrics(**sets[m])))
 
 
 @dataclass(frozen=True)
@@ -173,15 +179,17 @@ class ParetoSummary:
     def of(cls, seeds: list[SeedSearch]) -> ParetoSummary:
         figures = [s.figures() for s in seeds]
         distances = np.concatenate([s.design_pareto_set.nsga3.w_distance for s in seeds])
-        return cls(ArchiveFronts(*(MetricSpreads.of([getattr(f.archive_front, m) for f in figures])
-                                   for m in ("nsga3", "random"))),
-                   ParetoSets(*(MetricSpreads.of([getattr(f.design_pareto_set, m) for f in figures])
-                                for m in ("nsga3", "random", "tied"))),
+
+        def spread(front: str) -> Callable[[str], MetricSpreads]:
+            return lambda m: MetricSpreads.of([getattr(getattr(f, front), m) for f in figures])
+
+        return cls(by_method(ArchiveFronts, spread("archive_front")),
+                   by_method(ParetoSets, spread("design_pareto_set")),
                    Distances(float(distances.mean()), float(np.median(distances)), float(distances.max())),
                    [s.search_s for s in seeds])
 
     def to_json(self) -> dict:
-        sets = {m: jsonable(getattr(self.design_pareto_set, m)) for m in ("nsga3", "random", "tied")}
+        sets = {f.name: jsonable(getattr(self.design_pareto_set, f.name)) for f in dataclasses.fields(ParetoSets)}
         return {"archive_front": jsonable(self.archive_front),
                 "design_pareto_set": {**sets, "w_distance": jsonable(self.w_distance)},
                 # the Design Pareto set's metrics at the top level too, where benchmarks/run_files.py reads them
@@ -189,14 +197,14 @@ class ParetoSummary:
 
     @classmethod
     def from_json(cls, data: dict) -> ParetoSummary:
-        def methods(front: dict | None, kind, names):
+        def methods(front: dict | None, kind):
             if not isinstance(front, dict):
                 return None
-            return kind(*(MetricSpreads.from_json(front[m]) if isinstance(front.get(m), dict) else None for m in names))
+            return by_method(kind, lambda m: MetricSpreads.from_json(front[m]) if isinstance(front.get(m), dict)
+                             else None)
 
         sets = data.get("design_pareto_set", data)  # files older than the archive front: at the top level alone
-        return cls(methods(data.get("archive_front"), ArchiveFronts, ("nsga3", "random")),
-                   methods(sets, ParetoSets, ("nsga3", "random", "tied")),
+        return cls(methods(data.get("archive_front"), ArchiveFronts), methods(sets, ParetoSets),
                    Distances(**sets["w_distance"]) if "w_distance" in sets else None, data.get("search_seconds"))
 
 
