@@ -15,7 +15,8 @@ replays its kernels without operators, so turn its CUDA graph off to see them
 (`--speed.update-cuda-graph false`).
 `--out` also writes each phase's full
 table, a Chrome trace and a summary of the trace's kernels (`kernel_summary`: how many of each
-kind, their time, and the time the GPU ran none).
+kind, their time, the products' kernels by architecture and alignment, and the time the GPU ran
+none).
 """
 
 from __future__ import annotations
@@ -23,8 +24,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import re
 import tempfile
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import torch
@@ -43,25 +46,38 @@ def kernel_kind(name: str) -> str:
     return next((kind for kind, marks in KERNEL_KINDS if any(m in name for m in marks)), "torch")
 
 
+def gemm_family(name: str) -> str:
+    """A product kernel's architecture from its name (cuBLAS's `sm90_xmma_*`, CUTLASS's `cutlass_80_*`:
+    `sm90`, `sm80`; else `other`), marked `_align1` where it reads operands aligned to one element only
+    (no vectorised loads: an operand's leading dimension or offset is not a multiple of 16 bytes)."""
+    found = re.search(r"sm(\d{2,3})_|cutlass_(\d{2,3})_", name)
+    arch = f"sm{found.group(1) or found.group(2)}" if found else "other"
+    return arch + ("_align1" if "align1" in name else "")
+
+
 def kernel_summary(trace: Path) -> dict:
-    """From a Chrome trace: per kind of kernel, the count and the summed seconds; the span from
-    the first kernel's start to the last one's end; and ``idle_s``, the part of the span in which
-    no kernel ran (gaps between a graph's kernels, work waiting on the host)."""
+    """From a Chrome trace: per kind of kernel, the count and the summed seconds, and the same per
+    family of product kernel (`gemm_family`); the span from the first kernel's start to the last
+    one's end; and ``idle_s``, the part of the span in which no kernel ran (gaps between a graph's
+    kernels, work waiting on the host)."""
     kernels = sorted((e["ts"], e["dur"], e["name"]) for e in json.loads(trace.read_text())["traceEvents"]
                      if e.get("cat") == "kernel")
     if not kernels:
         return {}
     busy, end = 0.0, kernels[0][0]
-    kinds: dict[str, list[float]] = {}
+    kinds: dict[str, list[float]] = defaultdict(lambda: [0, 0.0])  # kind: [count, seconds]
+    families: dict[str, list[float]] = defaultdict(lambda: [0, 0.0])
     for ts, dur, name in kernels:
         busy += max(0.0, ts + dur - max(ts, end))  # the union of the kernels' intervals
         end = max(end, ts + dur)
-        count_s = kinds.setdefault(kernel_kind(name), [0, 0.0])
-        count_s[0] += 1
-        count_s[1] += dur / 1e6
+        kind = kernel_kind(name)
+        for table, key in [(kinds, kind)] + ([(families, gemm_family(name))] if kind == "gemm" else []):
+            table[key][0] += 1
+            table[key][1] += dur / 1e6
     span = (end - kernels[0][0]) / 1e6
     return {"kernels": len(kernels), "span_s": span, "idle_s": span - busy / 1e6,
-            "kinds": {k: {"count": c, "seconds": t} for k, (c, t) in sorted(kinds.items())}}
+            **{label: {k: {"count": c, "seconds": t} for k, (c, t) in sorted(table.items())}
+               for label, table in (("kinds", kinds), ("gemm_families", families))}}
 
 
 def profiled(fn, device: torch.device, label: str, top: int, out: Path | None, shapes: bool = False) -> None:
