@@ -1,21 +1,21 @@
 """The learning check of a speed change: runs with and without it, one per seed, searched alike.
 
-  python benchmarks/learning_check.py MODE:SEED=RUN_DIR [MODE:SEED=RUN_DIR ...] [--baseline MODE]
+  python benchmarks/learning_check.py MODE:SEED=RUN_DIR|MODE=RUN [...] [--baseline MODE]
                                       [--front pareto|eval_mocha] [--json FILE] [--figure FILE]
 
 Every RUN_DIR holds what `mocha-torch train` and `mocha-torch pareto` wrote (history.jsonl,
-pareto/summary.json). A change passes when it does not lower the Design Pareto front's
-hypervolume at a fixed number of env steps, so the runs of one check should share
-their env steps, configuration and search. `--front eval_mocha` scores each run by its last
-MOCHA evaluation in history.jsonl instead (the paper's table's metric; no search needed, and no
-random search to show). Prints, in Markdown: one row per run (the front's
-hypervolume and spacing, the random search's hypervolume, the last quick-evaluation
-hypervolume, median env steps/s, collection and update seconds); per mode the mean
-and standard deviation over its seeds; and per mode other than the baseline, over the seeds
-both have, the mean relative hypervolume change against the baseline, its standard error, and
-how many seeds went up. The spread between seeds is the scale to read a change against. Where
-every run has MOCHA evaluations, a last table gives each mode's MOCHA hypervolume at each env step
-all runs evaluated: the mean over seeds with its percentile-bootstrap 95% interval
+pareto/summary.json); `MODE=RUN` names every seed run `RUN/seedN` of `train --seeds` at once. A
+change passes when it does not lower the Design Pareto front's hypervolume at a fixed number of
+env steps, so the runs of one check should share their env steps, configuration and search.
+`--front eval_mocha` scores each run by its last MOCHA evaluation in history.jsonl instead (the
+paper's table's metric; no search needed, and no random search to show). Prints, in Markdown: one
+row per run (the front's hypervolume and spacing, the random search's hypervolume, the last
+quick-evaluation hypervolume, median env steps/s, collection and update seconds); per mode the
+mean and standard deviation over its seeds; and per mode other than the baseline, over the seeds
+both have, the mean relative hypervolume change against the baseline, its standard error, and how
+many seeds went up. The spread between seeds is the scale to read a change against. Where every
+run has MOCHA evaluations, a last table gives each mode's MOCHA hypervolume at each env step all
+runs evaluated: the mean over seeds with its percentile-bootstrap 95% interval
 (`table_report.interval`); `--figure` draws it. Rates compare only between runs on one card
 (compare_fronts.py names each run's card from its system.jsonl).
 """
@@ -39,13 +39,21 @@ FRONTS = ("pareto", "eval_mocha")
 """What scores a run: its searched Design Pareto set (pareto/summary.json), or its last MOCHA evaluation."""
 
 
-def run_arg(text: str) -> tuple[str, int, RunDir]:
-    form = "MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0)"
+def run_arg(text: str) -> list[tuple[str, int, RunDir]]:
+    """`MODE:SEED=RUN_DIR`, one run; or `MODE=RUN`, every seed run `RUN/seedN` of `train --seeds`."""
+    form = "MODE:SEED=RUN_DIR (e.g. eager:0=runs/e0) or MODE=RUN, RUN holding seedN/ folders"
+    mode, sep, where = text.partition("=")
+    if sep and mode and where and ":" not in mode:
+        seeds = RunDir(where).seed_runs(holding=RunDir.FILES["history_file"])
+        if not seeds:
+            raise argparse.ArgumentTypeError(f"{where} holds no seedN/history.jsonl: name a run trained with "
+                                             f"--seeds, or one run as MODE:SEED=RUN_DIR")
+        return [(mode, run.seed, run) for run in seeds]
     key, path = labelled_run(text, (lambda r: r.history_file,), "train, then run `mocha-torch pareto` first", form)
     mode, colon, seed = key.partition(":")
     if not colon or not mode or not seed.isdigit():
         raise argparse.ArgumentTypeError(f"expected {form}, got {text!r}")
-    return mode, int(seed), path
+    return [(mode, int(seed), path)]
 
 
 def front_of(run: RunDir, history: History, front: str) -> dict:
@@ -114,7 +122,7 @@ def paired(runs: dict[tuple[str, int], dict], mode: str, baseline: str) -> dict 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("runs", nargs="+", type=run_arg, metavar="MODE:SEED=RUN_DIR")
+    parser.add_argument("runs", nargs="+", type=run_arg, metavar="MODE:SEED=RUN_DIR|MODE=RUN")
     parser.add_argument("--baseline", help="the mode the others are compared with (default: the first run's)")
     parser.add_argument("--front", choices=FRONTS, default="pareto",
                         help="score each run by its searched Design Pareto set (default) or its last MOCHA evaluation")
@@ -122,7 +130,7 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, help="draw each mode's MOCHA hypervolume against env steps here (.png)")
     args = parser.parse_args()
     runs: dict[tuple[str, int], dict] = {}
-    for mode, seed, path in args.runs:
+    for mode, seed, path in (run for given in args.runs for run in given):
         if (mode, seed) in runs:
             parser.error(f"{mode}:{seed} is given twice")
         try:
@@ -162,8 +170,8 @@ def main() -> None:
         print("\n| env steps | " + " | ".join(f"{mode} MOCHA HV mean [95% CI]" for mode in found) + " |\n"
               + "|---" * (len(found) + 1) + "|")
         for i, point in enumerate(next(iter(found.values()))):
-            print(f"| {point['env_steps']:.4g} | "
-                  + " | ".join(f"{p[i]['mean']:.4g} [{p[i]['low']:.4g}, {p[i]['high']:.4g}]" for p in found.values()) + " |")
+            cells = (f"{p[i]['mean']:.4g} [{p[i]['low']:.4g}, {p[i]['high']:.4g}]" for p in found.values())
+            print(f"| {point['env_steps']:.4g} | " + " | ".join(cells) + " |")
     if args.figure:
         plot_curves(found, args.figure)
     if args.json:

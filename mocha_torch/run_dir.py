@@ -152,12 +152,18 @@ class RunDir(Folder):
         where it holds neither)."""
         return [self] if self.checkpoint.exists() else self.seed_runs()
 
-    def seed_runs(self) -> list[RunDir]:
-        """The seed runs (`train --seeds`) that hold a checkpoint, in seed order; none where this is
-        not a multi-seed run directory."""
+    def seed_runs(self, holding: str = CHECKPOINT) -> list[RunDir]:
+        """The seed runs (`train --seeds`) that hold the file `holding` (a checkpoint; a history for
+        saved results), in seed order; none where this is not a multi-seed run directory."""
         found = [(int(m.group(1)), d) for d in self.path.glob("seed*")
-                 if (m := SEED_DIR.fullmatch(d.name)) and (d / CHECKPOINT).is_file()]
+                 if (m := SEED_DIR.fullmatch(d.name)) and (d / holding).is_file()]
         return [RunDir(d) for _, d in sorted(found)]
+
+    @property
+    def seed(self) -> int | None:
+        """The seed of a seed run's directory (`seedN`), else None."""
+        found = SEED_DIR.fullmatch(self.path.name)
+        return int(found.group(1)) if found else None
 
     # --- what they hold ----------------------------------------------------------------------
     def config(self) -> dict:

@@ -123,8 +123,8 @@ def test_learning_check_scores_runs_by_their_last_mocha_evaluation(tmp_path):
     """`--front eval_mocha`: each run's last `eval_mocha/` row, from the history alone (no search)."""
     runs = []
     for mode, seed, last in (("tf32", 0, 12.0), ("tf32", 1, 18.0), ("fp32", 0, 10.0), ("fp32", 1, 20.0)):
-        path = tmp_path / f"{mode}{seed}"
-        path.mkdir()
+        path = tmp_path / mode / f"seed{seed}"  # as `train --seeds 0 1` writes them
+        path.mkdir(parents=True)
         history = write_history(path / "history.jsonl", [1.0, 2.0])
         rows = [{"iteration": i, "env_steps": 1000 * i, "eval_mocha/hypervolume": hv, "eval_mocha/spacing": 0.5 / i,
                  "charts/wall_s": 9.0} for i, hv in ((1, 3.0), (2, last))]
@@ -140,13 +140,19 @@ def test_learning_check_scores_runs_by_their_last_mocha_evaluation(tmp_path):
     assert "| 1000 | 3 [3, 3] | 3 [3, 3] |" in done.stdout
     assert "| 2000 | 15 [12, 18] | 15 [10, 20] |" in done.stdout
     assert (tmp_path / "hv.png").read_bytes().startswith(b"\x89PNG")
+    grouped = learning_check(f"tf32={tmp_path / 'tf32'}", f"fp32={tmp_path / 'fp32'}", "--front", "eval_mocha",
+                             "--baseline", "fp32")  # MODE=RUN: every seedN/ of the run
+    assert grouped.returncode == 0 and grouped.stdout == done.stdout
     searched = learning_check(runs[0], runs[2])  # the default front needs the search
-    assert searched.returncode != 0 and "mocha-torch pareto" in searched.stderr and "--front eval_mocha" in searched.stderr
+    assert searched.returncode != 0 and "mocha-torch pareto" in searched.stderr
+    assert "--front eval_mocha" in searched.stderr
     bare = tmp_path / "bare"
     bare.mkdir()
     write_history(bare / "history.jsonl", [1.0])
     missing = learning_check(f"a:0={bare}", "--front", "eval_mocha")
     assert missing.returncode != 0 and "--mocha-eval-every" in missing.stderr
+    no_seeds = learning_check(f"a={bare}", "--front", "eval_mocha")
+    assert no_seeds.returncode != 0 and "holds no seedN/history.jsonl" in no_seeds.stderr
     searched_run = searched_run_with_hypervolume(tmp_path / "searched", 1.0)  # no MOCHA evaluation to draw
     unplotted = learning_check(f"a:0={searched_run}", "--figure", tmp_path / "none.png")
     assert unplotted.returncode != 0 and "--figure draws MOCHA evaluations" in unplotted.stderr
