@@ -24,6 +24,7 @@ import torch.multiprocessing as mp
 from mocha_torch.algorithm import MOPPO, PPOConfig, RolloutStorage, context_grid
 from mocha_torch.algorithm import sample_designs, sample_tradeoffs
 from mocha_torch.networks.normalizer import RunningMeanStd
+from mocha_torch.networks.stacked import in_memory_order
 from mocha_torch.algorithm.sampling import world_contexts
 from mocha_torch.networks import NetworkSizes, build_actor_critic
 from mocha_torch.policy import ContextPolicy
@@ -409,7 +410,7 @@ def test_gradients_flatten_in_their_memory_order_without_a_copy(shape, transpose
     takes it in its memory order, as a view, and writes the average back through the same view."""
     x = torch.arange(float(torch.Size(shape).numel())).reshape(shape)
     x = x.mT.contiguous().mT if transposed else x
-    flat = distributed.in_memory_order(x).view(-1)
+    flat = in_memory_order(x).view(-1)
     assert flat.data_ptr() == x.data_ptr() and flat.numel() == x.numel()
     flat.copy_(flat * 2)  # the write-back of an average
     assert torch.equal(x, 2 * torch.arange(float(x.numel())).reshape(shape))

@@ -21,7 +21,7 @@ from mocha_torch.algorithm.config import PPOConfig
 from mocha_torch.algorithm.loss import METRICS, PPOLoss, explained_variance, ppo_loss
 from mocha_torch.algorithm.storage import RolloutStorage
 from mocha_torch.networks import Critic, distributions
-from mocha_torch.networks.stacked import by_seed, load_seed_states, seed_state
+from mocha_torch.networks.stacked import by_seed, in_memory_order, load_seed_states, seed_state
 from mocha_torch.policy import ContextPolicy
 from mocha_torch.streams import seed_draws
 
@@ -231,11 +231,9 @@ def clip_grad_norms(params: Sequence[Tensor], max_norm: float, seeds: int) -> Te
     every parameter ``[S, ...]``, each scaled by its own clip coefficient; returns the norms ``[S]``
     before clipping. Where the parameters have no seed axis (one seed's networks), the whole
     parameter is the one seed's."""
-    grads = [p.grad if p.grad.dim() > 1 and p.grad.shape[0] == seeds else p.grad.view(seeds, -1)
-             for p in params if p.grad is not None]  # a stacked gradient as it is: a strided one has no flat view
-    per_tensor = [torch.linalg.vector_norm(g, dim=tuple(range(1, g.dim()))) for g in grads]
-    norms = torch.linalg.vector_norm(torch.stack(per_tensor, 1), dim=1)
+    grads = [in_memory_order(p.grad).view(seeds, -1) for p in params if p.grad is not None]  # views, as stored
+    norms = torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(g, dim=1) for g in grads], 1), dim=1)
     scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)  # clip_grad_norm_'s coefficient
     for g in grads:
-        g.mul_(scale.view(-1, *[1] * (g.dim() - 1)))
+        g.mul_(scale[:, None])
     return norms

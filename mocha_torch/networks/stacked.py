@@ -38,6 +38,14 @@ class StackedLinear(nn.Module):
         return linear(x, self.weight, self.bias)
 
 
+def in_memory_order(x: Tensor) -> Tensor:
+    """A view of dense `x` with its dimensions permuted into the order of its memory (a stacked
+    weight and its gradient are stored transposed), so that it flattens without a copy; the seed
+    axis, outermost in memory, stays first."""
+    order = sorted(range(x.dim()), key=lambda d: -x.stride(d))
+    return x.permute(order)
+
+
 def by_seed(x: Tensor, seeds: int | None) -> Tensor:
     """`x [S*G, ...]` as `[S, G, ...]` (a view); without stacked seeds (`seeds` None) `x` itself."""
     return x if seeds is None else x.unflatten(0, (seeds, -1))

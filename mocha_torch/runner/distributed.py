@@ -31,6 +31,7 @@ from torch import Tensor
 from torch.utils._pytree import MappingKey, tree_map_with_path
 
 from mocha_torch.networks.normalizer import RunningMeanStd, merge_stats
+from mocha_torch.networks.stacked import in_memory_order
 
 
 def setup(timeout: timedelta | None = None) -> "Distributed":
@@ -72,13 +73,6 @@ def current() -> "Distributed":
     if tdist.is_available() and tdist.is_initialized() and tdist.get_world_size() > 1:
         return Distributed(tdist.get_rank(), tdist.get_world_size(), local_rank)
     return Distributed(0, 1, local_rank)
-
-
-def in_memory_order(x: Tensor) -> Tensor:
-    """A view of dense `x` with its dimensions permuted into the order of its memory (a stacked
-    weight's gradient is stored transposed), so that it flattens without a copy."""
-    order = sorted(range(x.dim()), key=lambda d: -x.stride(d))
-    return x.permute(order)
 
 
 def rank_seed(seed: int, rank: int, iteration: int | None = None) -> int:

@@ -13,8 +13,8 @@ files too (a part they lack reads as None: a front, a method, a figure).
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
 import numpy as np
